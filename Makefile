@@ -6,12 +6,16 @@ STAMP := $(VENV)/.installed
 export CI ?=
 export RERUN_ANALYTICS ?= 0
 
-.PHONY: demo test bench soak lint venv clean
+LOCK := requirements.lock
 
-$(STAMP): pyproject.toml
+.PHONY: demo test bench soak lint venv upgrade clean
+
+# Every dependency, direct and transitive, dev tools and the build backend included, comes from
+# the lock file with its hash; the project itself is installed editable on top, without deps.
+$(STAMP): $(LOCK) pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r $(LOCK)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -29,6 +33,14 @@ bench: $(STAMP)
 soak: $(STAMP)
 	scripts/isolated $(BIN)/hil-bench soak --duration 600 --transport zenoh --out runs/soak-zenoh
 	scripts/isolated $(BIN)/hil-bench soak --duration 600 --transport can --out runs/soak-can
+
+# A deliberate move to new releases: re-resolve the lock within pyproject's ranges, reinstall, test.
+upgrade: $(STAMP)
+	$(BIN)/uv pip compile pyproject.toml --extra dev --universal --python-version 3.10 \
+		--generate-hashes --upgrade --quiet -o $(LOCK)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r $(LOCK)
+	@touch $(STAMP)
+	$(MAKE) test
 
 lint: $(STAMP)
 	$(BIN)/ruff check hil_bench tests

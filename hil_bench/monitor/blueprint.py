@@ -224,7 +224,7 @@ def build_blueprint() -> rrb.Blueprint:
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE),
         auto_layout=False,
         auto_views=False,
     )
