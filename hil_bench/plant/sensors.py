@@ -2,8 +2,10 @@
 
 Each sensor reads the true value at the end of a control period, adds white Gaussian noise of
 the configured standard deviation (its own seeded stream), and quantises to the resolution of
-its frame field (``hil_bench.messages``): ``n = round(x / res)``, clamped to ``n >= 0``, value
-``n * res``. The value is the integer times the resolution, so encoding it into the DBC field
+its frame field (``hil_bench.messages``): ``n = round(x / res)``, clamped to the field's raw
+range ``0 <= n <= n_max`` (after rounding, so the value never rounds past the field limit; a
+real sensor saturates at its full scale), value ``n * res``. The value is the integer times the
+resolution, so encoding it into the DBC field
 (integer raw value, that scale) and decoding gives back the same float, bit for bit (DESIGN §1).
 """
 
@@ -16,6 +18,10 @@ import numpy as np
 from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, PRESSURE_RESOLUTION_BAR
 from hil_bench.plant.validation import is_finite_number
 
+#: Largest raw value of each field (hil_bench/io/hil_bench.dbc; checked in the tests):
+#: PressureSensor.pressure_bar is 16-bit signed, DrumSpeed.speed_mps 16-bit unsigned.
+PRESSURE_RAW_MAX = 2**15 - 1
+DRUM_SPEED_RAW_MAX = 2**16 - 1
 _BLOCK = 1024  # normal deviates drawn per refill: a numpy call per sample would cost ~1 us
 
 
@@ -33,12 +39,15 @@ class SensorParams:
                 raise ValueError(f"sensors {name} must be a finite number >= 0, got {value!r}")
 
 
-def quantise(value: float, resolution: float) -> float:
-    """The non-negative multiple of ``resolution`` nearest to ``value``.
+def quantise(value: float, resolution: float, raw_max: int | None = None) -> float:
+    """The multiple ``n * resolution`` nearest to ``value`` with ``0 <= n <= raw_max``.
 
-    ``max(round(value / resolution), 0) * resolution``: an integer times the resolution.
+    ``min(max(round(value / resolution), 0), raw_max) * resolution``: an integer times the
+    resolution, clamped after rounding so it stays inside the frame field.
     """
     n = round(value / resolution)
+    if raw_max is not None and n > raw_max:
+        n = raw_max
     return (n if n > 0 else 0) * resolution
 
 
@@ -86,7 +95,13 @@ class Sensors:
         self._speed_noise.reset()
 
     def read_pressure_bar(self, true_pressure_bar: float) -> float:
-        return quantise(true_pressure_bar + self._pressure_noise.draw(), PRESSURE_RESOLUTION_BAR)
+        return quantise(
+            true_pressure_bar + self._pressure_noise.draw(),
+            PRESSURE_RESOLUTION_BAR,
+            PRESSURE_RAW_MAX,
+        )
 
     def read_drum_speed_mps(self, true_speed_mps: float) -> float:
-        return quantise(true_speed_mps + self._speed_noise.draw(), DRUM_SPEED_RESOLUTION_MPS)
+        return quantise(
+            true_speed_mps + self._speed_noise.draw(), DRUM_SPEED_RESOLUTION_MPS, DRUM_SPEED_RAW_MAX
+        )

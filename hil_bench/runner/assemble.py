@@ -26,6 +26,7 @@ from hil_bench.monitor.monitor import MonitorSetup
 from hil_bench.monitor.summary import RunContext
 from hil_bench.plant.plant import Plant, PlantParams
 from hil_bench.plant.presets import plant_params_from_dict
+from hil_bench.plant.sensors import DRUM_SPEED_RAW_MAX, PRESSURE_RAW_MAX
 from hil_bench.plant.tyre import peak_mu
 from hil_bench.runner.controllers import build_controller
 from hil_bench.scenario.params import observer_params, wheel_speed_params
@@ -140,8 +141,10 @@ def build_sensor_faults(scenario: Scenario) -> SensorFaultInjector:
         teeth=enc.teeth,
         control_period_s=1.0 / scenario.controller.rate_hz,
         edges_per_tooth=2 if enc.edges == "both" else 1,
-        pressure_range_bar=(0.0, 65535 * PRESSURE_RESOLUTION_BAR / 2),
-        drum_speed_range_mps=(0.0, 65535 * DRUM_SPEED_RESOLUTION_MPS),
+        # the frame fields' ranges, exact multiples of the resolution: a clamped value rounds
+        # to the field's limit, never past it (327.67 bar, not 327.675 -> 327.68)
+        pressure_range_bar=(0.0, PRESSURE_RAW_MAX * PRESSURE_RESOLUTION_BAR),
+        drum_speed_range_mps=(0.0, DRUM_SPEED_RAW_MAX * DRUM_SPEED_RESOLUTION_MPS),
     )
 
 
@@ -169,6 +172,30 @@ class Assembly:
             ecu_reads_truth=needs_truth(scenario),
             finished=stop_condition(scenario),
         )
+
+
+def run_parts(scenario: Scenario) -> dict[str, Callable[[], Any]]:
+    """Builders of everything a run builds from the scenario, by the scenario key each comes from.
+
+    ``hil-bench validate`` (and every load, :mod:`hil_bench.scenario.construct`) calls each
+    builder once without stepping anything, so a scenario a run would reject is rejected
+    before anything runs; the runner builds the same parts through the same functions.
+    """
+    from hil_bench.io.heartbeat import NODES
+    from hil_bench.runner.link_setup import link_config, link_fault_filter
+
+    return {
+        "rig": lambda: Plant(plant_params(scenario)),
+        "controller": lambda: build_controller(scenario),
+        "ecu": lambda: build_ecu(scenario),
+        "faults": lambda: (
+            build_sensor_faults(scenario),
+            link_fault_filter(scenario, "sensors"),
+            link_fault_filter(scenario, "commands"),
+        ),
+        "transport": lambda: {node: link_config(scenario, node) for node in NODES},
+        "checks": lambda: monitor_setup(scenario),
+    }
 
 
 def needs_truth(scenario: Scenario) -> bool:

@@ -126,14 +126,15 @@ def point_shape(*names: str) -> Callable[[Any], Any]:
 
 
 def _increasing_times(
-    value_name: str, value_min: float | None
+    value_name: str, value_min: float | None, value_max: float | None, t_max: float | None
 ) -> Callable[[list[tuple[float, float]]], list[tuple[float, float]]]:
-    """After-validator: times ≥ 0 and strictly increasing; values ≥ ``value_min``."""
+    """After-validator: times in [0, t_max], strictly increasing; values in [min, max]."""
 
     def check(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
         for i, (t, v) in enumerate(points):
-            if t < 0:
-                raise invalid("a time ≥ 0 s", show(t), at=(i, 0))
+            if t < 0 or (t_max is not None and t > t_max):
+                bound = "≥ 0 s" if t_max is None else f"in [0, {number(t_max)}] s"
+                raise invalid(f"a time {bound}", show(t), at=(i, 0))
             if i > 0 and t <= points[i - 1][0]:
                 raise invalid(
                     f"a time > {number(points[i - 1][0])} s (times strictly increasing)",
@@ -142,18 +143,25 @@ def _increasing_times(
                 )
             if value_min is not None and v < value_min:
                 raise invalid(f"{value_name} ≥ {number(value_min)}", show(v), at=(i, 1))
+            if value_max is not None and v > value_max:
+                raise invalid(f"{value_name} ≤ {number(value_max)}", show(v), at=(i, 1))
         return points
 
     return check
 
 
-def time_series(value_name: str, value_min: float | None = None) -> Any:
+def time_series(
+    value_name: str,
+    value_min: float | None = None,
+    value_max: float | None = None,
+    t_max: float | None = None,
+) -> Any:
     """Type of a list of ``[t_s, value]`` points, at least one, times strictly increasing."""
     return Annotated[
         list[tuple[Float, Float]],
         BeforeValidator(point_shape("t_s", value_name)),
         AfterValidator(_non_empty),
-        AfterValidator(_increasing_times(value_name, value_min)),
+        AfterValidator(_increasing_times(value_name, value_min, value_max, t_max)),
     ]
 
 

@@ -12,13 +12,21 @@ from typing import Annotated, ClassVar, Literal, Union
 
 from pydantic import Field, model_validator
 
-from hil_bench.scenario.base import Float, Int, Section, invalid, show
+from hil_bench.scenario.base import Float, Int, Section, invalid, number, show
+from hil_bench.scenario.limits import (
+    DRUM_SPEED_FIELD_MAX_MPS,
+    MAX_DURATION_S,
+    MAX_EDGES_PER_PERIOD,
+    PRESSURE_FIELD_MAX_BAR,
+)
 
 Probability = Annotated[Float, Field(ge=0.0, le=1.0, description="probability per edge or frame")]
 SensorName = Literal["pressure", "drum_speed"]
 #: Unit of a sensor fault's magnitude, by sensor.
 SENSOR_UNITS = {"pressure": "bar", "drum_speed": "m/s"}
 SENSOR_UNIT = "bar (pressure) or m/s (drum_speed)"
+#: Full scale of each sensor: what its frame field holds (a reading saturates there).
+SENSOR_FULL_SCALE = {"pressure": PRESSURE_FIELD_MAX_BAR, "drum_speed": DRUM_SPEED_FIELD_MAX_MPS}
 
 
 class Fault(Section):
@@ -54,7 +62,9 @@ class ExtraEdges(Fault):
 
     family = "encoder"
     kind: Literal["extra_edges"]
-    rate_hz: Float = Field(gt=0.0, description="mean rate of the extra edges")
+    rate_hz: Float = Field(
+        gt=0.0, le=100_000.0, description="mean rate of the extra edges (EMI: up to 100 kHz)"
+    )
 
 
 class EdgeJitter(Fault):
@@ -62,7 +72,9 @@ class EdgeJitter(Fault):
 
     family = "encoder"
     kind: Literal["edge_jitter"]
-    std_s: Float = Field(ge=0.0, description="standard deviation of the timestamp jitter")
+    std_s: Float = Field(
+        ge=0.0, le=1.0e-3, description="standard deviation of the timestamp jitter (≤ 1 ms)"
+    )
 
 
 class EncoderDropout(Fault):
@@ -85,38 +97,68 @@ class DirectionGlitch(Fault):
 
     family = "encoder"
     kind: Literal["direction_glitch"]
-    edges: Int = Field(ge=1, description="number of edges counted in the wrong direction")
+    edges: Int = Field(
+        ge=1,
+        le=MAX_EDGES_PER_PERIOD,
+        description="number of edges counted in the wrong direction (less than half the "
+        "16-bit counter)",
+    )
 
 
 # --- pressure and drum-speed sensors -------------------------------------------------------
 
 
-class SensorNoise(Fault):
+class _SensorFault(Fault):
+    """A fault on one sensor; its magnitudes are bounded by the sensor's full scale."""
+
+    #: magnitude keys of the kind → the multiple of the full scale they may reach (per s: drift)
+    magnitudes: ClassVar[tuple[str, ...]] = ()
+
+    @model_validator(mode="after")
+    def _within_full_scale(self) -> _SensorFault:
+        full = SENSOR_FULL_SCALE[self.sensor]  # type: ignore[attr-defined]
+        unit = SENSOR_UNITS[self.sensor]  # type: ignore[attr-defined]
+        for key in self.magnitudes:
+            value = getattr(self, key)
+            if abs(value) > full:
+                raise invalid(
+                    f"|{key}| ≤ {number(full)} {unit} (the {self.sensor} sensor's full scale, "  # type: ignore[attr-defined]
+                    "its frame field)",
+                    show(value),
+                    at=(key,),
+                )
+        return self
+
+
+class SensorNoise(_SensorFault):
     """A burst of extra Gaussian noise on a sensor."""
 
     family = "sensor"
     kind: Literal["sensor_noise"]
     sensor: SensorName
+    magnitudes = ("std",)
     std: Float = Field(
         ge=0.0, description="noise standard deviation", json_schema_extra={"unit": SENSOR_UNIT}
     )
 
 
-class SensorBias(Fault):
-    """A constant offset added to a sensor's reading."""
+class SensorBias(_SensorFault):
+    """A constant offset added to a sensor's reading (the reading saturates at its full scale)."""
 
     family = "sensor"
     kind: Literal["sensor_bias"]
     sensor: SensorName
+    magnitudes = ("bias",)
     bias: Float = Field(description="offset", json_schema_extra={"unit": SENSOR_UNIT})
 
 
-class SensorDrift(Fault):
-    """An offset growing linearly from zero at ``start_s``."""
+class SensorDrift(_SensorFault):
+    """An offset growing linearly from zero at ``start_s`` (saturating at the full scale)."""
 
     family = "sensor"
     kind: Literal["sensor_drift"]
     sensor: SensorName
+    magnitudes = ("rate_per_s",)
     rate_per_s: Float = Field(
         description="drift rate", json_schema_extra={"unit": SENSOR_UNIT + " per s"}
     )
@@ -154,8 +196,13 @@ class FrameBurstLoss(Fault):
 
     family = "link"
     kind: Literal["frame_burst_loss"]
-    burst_frames: Int = Field(ge=1, description="consecutive frames lost per burst")
-    every_s: Float = Field(gt=0.0, description="interval between the starts of two bursts")
+    burst_frames: Int = Field(ge=1, le=1_000_000, description="consecutive frames lost per burst")
+    every_s: Float = Field(
+        ge=1.0e-4,
+        le=MAX_DURATION_S,
+        description="interval between the starts of two bursts (at least the shortest control "
+        "period)",
+    )
 
 
 class FrameDelay(Fault):
@@ -163,9 +210,12 @@ class FrameDelay(Fault):
 
     family = "link"
     kind: Literal["frame_delay"]
-    delay_s: Float = Field(ge=0.0, description="added delay")
+    delay_s: Float = Field(ge=0.0, le=1.0, description="added delay (≤ 1 s)")
     jitter_s: Float = Field(
-        default=0.0, ge=0.0, description="half-width of the uniform spread of the delay"
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        description="half-width of the uniform spread of the delay (≤ 1 s)",
     )
 
 

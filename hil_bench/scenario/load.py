@@ -23,6 +23,7 @@ from pydantic import ValidationError
 
 from hil_bench.errors import InputError
 from hil_bench.scenario.base import kind_of, one_of, plain, show
+from hil_bench.scenario.construct import check_construction
 from hil_bench.scenario.params import check_params
 from hil_bench.scenario.schema import DEFAULT_RIG_PRESET, Scenario
 from hil_bench.scenario.validation import input_error, key_path
@@ -260,9 +261,15 @@ def scenario_from_dict(
 
 
 def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
-    """Read, override, complete and validate a scenario file (DESIGN §6)."""
+    """Read, override, complete and validate a scenario file (DESIGN §6).
+
+    Validation ends by building every part of the run without stepping it
+    (:func:`~hil_bench.scenario.construct.check_construction`), so whatever ``run`` would
+    reject is rejected here, before anything runs or is written.
+    """
     path = Path(path)
     scenario = scenario_from_dict(read_scenario_file(path), str(path), overrides)
     scenario._source_path = path
     check_params(scenario)
+    check_construction(scenario, str(path))
     return scenario

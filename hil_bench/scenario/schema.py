@@ -8,6 +8,7 @@ generated from these models (``python -m hil_bench.scenario.docs``).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +32,26 @@ from hil_bench.scenario.base import (
     shown_with_kind,
     time_series,
 )
-from hil_bench.scenario.faults import AnyFault, BrokenTooth
+from hil_bench.scenario.faults import AnyFault, BrokenTooth, ExtraEdges
+from hil_bench.scenario.limits import (
+    COMMAND_FIELD_MAX_BAR,
+    DRUM_SPEED_FIELD_MAX_MPS,
+    MAX_CONTROL_RATE_HZ,
+    MAX_DURATION_S,
+    MAX_EDGES_PER_PERIOD,
+    MAX_SEED,
+    MAX_SUBSTEPS_PER_PERIOD,
+    MAX_SUBSTEPS_RUN,
+    MAX_TRACE_BYTES,
+    MIN_CONTROL_RATE_HZ,
+    PRESSURE_FIELD_MAX_BAR,
+    SLIP_SPEED_FLOOR_MPS,
+    TRACE_COLUMNS,
+    edge_rate_hz,
+    n_periods,
+    substeps_per_period,
+    trace_bytes,
+)
 
 #: Names accepted by ``road.surface`` (the plant's Burckhardt presets).
 SURFACES: tuple[str, ...] = tuple(ROAD_PRESETS)
@@ -47,9 +67,19 @@ CONTROLLER_TYPES = ("five_phase", "xbs_hybrid", "slip_truth", "pressure_profile"
 class Wheel(Section):
     """The braked wheel."""
 
-    inertia_kgm2: Float = Field(gt=0.0, description="I: wheel, hub and brake disc inertia")
-    radius_m: Float = Field(gt=0.0, description="R: effective rolling radius")
-    vertical_load_n: Float = Field(gt=0.0, description="F_z: load pressing the tyre on the drum")
+    inertia_kgm2: Float = Field(
+        ge=0.05,
+        le=100.0,
+        description="I: wheel, hub and brake disc inertia (a car wheel ≈ 1, a truck wheel ≈ 20)",
+    )
+    radius_m: Float = Field(
+        ge=0.1, le=1.0, description="R: effective rolling radius (car ≈ 0.3, truck ≈ 0.5)"
+    )
+    vertical_load_n: Float = Field(
+        ge=100.0,
+        le=100_000.0,
+        description="F_z: load pressing the tyre on the drum (10 kg to 10 t on one wheel)",
+    )
 
 
 class Drum(Section):
@@ -59,12 +89,22 @@ class Drum(Section):
         description="inertial: a flywheel, M_eq dv_x/dt = F_x; speed_profile: v_x(t) imposed"
     )
     equivalent_mass_kg: Float = Field(
-        gt=0.0, description="M_eq: drum inertia as an equivalent quarter-car mass (inertial)"
+        ge=10.0,
+        le=100_000.0,
+        description="M_eq: drum inertia as an equivalent quarter-car mass (inertial; a car ≈ 350)",
     )
-    initial_speed_mps: Float = Field(ge=0.0, description="v_x at t = 0 (inertial)")
-    profile_mps: time_series("v_mps", 0.0) = Field(  # type: ignore[valid-type]
-        description="[[t_s, v_mps], ...] speed points, times strictly increasing, speeds ≥ 0; "
-        "held before the first and after the last point (speed_profile)"
+    initial_speed_mps: Float = Field(
+        ge=0.0,
+        le=DRUM_SPEED_FIELD_MAX_MPS,
+        description="v_x at t = 0 (inertial); at most what the DrumSpeed frame field holds",
+    )
+    profile_mps: time_series(  # type: ignore[valid-type]
+        "v_mps", 0.0, DRUM_SPEED_FIELD_MAX_MPS, MAX_DURATION_S
+    ) = Field(
+        description="[[t_s, v_mps], ...] speed points, times strictly increasing in "
+        f"[0, {number(MAX_DURATION_S)}] s, speeds in [0, {number(DRUM_SPEED_FIELD_MAX_MPS)}] m/s "
+        "(the DrumSpeed frame field); held before the first and after the last point "
+        "(speed_profile)"
     )
     profile_interpolation: Literal["linear", "smooth"] = Field(
         description="linear: piecewise linear; smooth: C1 monotone cubic through the points"
@@ -74,14 +114,43 @@ class Drum(Section):
 class Brake(Section):
     """The hydraulic brake actuator: delay, first-order lag, rate limit, saturation."""
 
-    gain_nm_per_bar: Float = Field(gt=0.0, description="γ_b: brake torque per unit pressure")
-    delay_s: Float = Field(ge=0.0, description="pure delay of the pressure command")
-    time_constant_s: Float = Field(gt=0.0, description="first-order lag of the pressure")
-    max_pressure_bar: Float = Field(gt=0.0, description="P_max: saturation")
-    max_rate_bar_per_s: Float = Field(gt=0.0, description="rate limit |dP/dt|")
+    gain_nm_per_bar: Float = Field(
+        ge=0.1,
+        le=1000.0,
+        description="γ_b: brake torque per unit pressure (a car ≈ 20, a truck ≈ 200)",
+    )
+    delay_s: Float = Field(
+        ge=0.0, le=0.1, description="pure delay of the pressure command (hydraulics: ms)"
+    )
+    time_constant_s: Float = Field(
+        ge=1.0e-3,
+        le=1.0,
+        description="first-order lag of the pressure (hydraulics: 5–50 ms); at least half a "
+        "control period, so the plant's integration step can follow it",
+    )
+    max_pressure_bar: Float = Field(
+        ge=1.0,
+        le=PRESSURE_FIELD_MAX_BAR,
+        description="P_max: saturation; at most what the PressureSensor frame field measures",
+    )
+    max_rate_bar_per_s: Float = Field(
+        ge=10.0, le=100_000.0, description="rate limit |dP/dt| (ABS valves: 10³–10⁴ bar/s)"
+    )
 
 
-Harmonic = tuple[Annotated[Int, Field(ge=1)], Float, Float]
+#: Largest harmonic amplitude: 50 mrad, thirty times a bad eccentricity (1.5 mrad).
+MAX_HARMONIC_RAD = 0.05
+#: Largest Σ k |A_k|: the angle map φ + f(φ) then has a slope ≥ 0.5, so harmonics alone never
+#: bring two edges closer than half their nominal spacing.
+MAX_HARMONIC_SLOPE = 0.5
+#: Largest pitch error std as a fraction of the edge spacing 2π/E (a 10σ margin per edge pair).
+MAX_PITCH_ERROR_FRACTION = 0.05
+
+Harmonic = tuple[
+    Annotated[Int, Field(ge=1, le=1000)],
+    Annotated[Float, Field(ge=-MAX_HARMONIC_RAD, le=MAX_HARMONIC_RAD)],
+    Annotated[Float, Field(ge=-2 * math.pi, le=2 * math.pi)],
+]
 
 
 def _distinct_orders(harmonics: list[tuple[int, float, float]]) -> list[tuple[int, float, float]]:
@@ -90,18 +159,31 @@ def _distinct_orders(harmonics: list[tuple[int, float, float]]) -> list[tuple[in
         if k in seen:
             raise invalid("each harmonic order k at most once", f"k = {k} again", at=(i, 0))
         seen.add(k)
+    slope = sum(k * abs(a) for k, a, _ in harmonics)
+    if slope > MAX_HARMONIC_SLOPE:
+        raise invalid(
+            f"Σ k·|amplitude| ≤ {number(MAX_HARMONIC_SLOPE)} (edges keep their order)",
+            f"{slope:g}",
+        )
     return harmonics
 
 
 class Encoder(Section):
     """The wheel encoder (code wheel with angle errors) and its capture timer."""
 
-    teeth: Int = Field(ge=1, description="N: teeth of the code wheel")
+    teeth: Int = Field(
+        ge=1,
+        le=4096,
+        description="N: teeth of the code wheel (ABS tone wheels 40–100); at most 4096, so the "
+        "16-bit edge counter cannot wrap within one control period",
+    )
     edges: Literal["rising", "both"] = Field(
         description="rising: one edge per tooth; both: rising and falling (2N per revolution)"
     )
     timer_tick_s: Float = Field(
-        gt=0.0, description="capture-timer tick; edge times are floored to it"
+        ge=1.0e-9,
+        le=1.0e-4,
+        description="capture-timer tick (1 GHz to 10 kHz timers); edge times are floored to it",
     )
     harmonics_rad: Annotated[
         list[Harmonic],
@@ -109,10 +191,15 @@ class Encoder(Section):
         AfterValidator(_distinct_orders),
     ] = Field(
         description="[[k, amplitude_rad, phase_rad], ...]: angle error f(φ) += A sin(kφ + phase); "
-        "k = 1 eccentricity, k = 2 tilt; k integer ≥ 1, each k at most once"
+        "k = 1 eccentricity, k = 2 tilt; k integer in [1, 1000], each k at most once; "
+        f"|A| ≤ {number(MAX_HARMONIC_RAD)} rad, |phase| ≤ 2π; Σ k·|A| ≤ "
+        f"{number(MAX_HARMONIC_SLOPE)} (the edges keep their order)"
     )
     pitch_error_std_rad: Float = Field(
-        ge=0.0, description="std of the random per-tooth pitch error (drawn from the seed)"
+        ge=0.0,
+        le=0.01,
+        description="std of the random per-tooth pitch error (drawn from the seed); at most "
+        f"{number(MAX_PITCH_ERROR_FRACTION)} of the edge spacing 2π/E",
     )
     pulse_width_error: Float = Field(
         gt=-0.5,
@@ -122,12 +209,29 @@ class Encoder(Section):
         json_schema_extra={"unit": "tooth pitch"},
     )
 
+    @model_validator(mode="after")
+    def _pitch_error_small(self) -> Encoder:
+        spacing = 2 * math.pi / (self.teeth * (2 if self.edges == "both" else 1))
+        limit = MAX_PITCH_ERROR_FRACTION * spacing
+        if self.pitch_error_std_rad > limit:
+            raise invalid(
+                f"a std ≤ {limit:.3g} rad ({number(MAX_PITCH_ERROR_FRACTION)} of the edge spacing "
+                f"2π/{self.teeth * (2 if self.edges == 'both' else 1)}: edges keep their order)",
+                show(self.pitch_error_std_rad),
+                at=("pitch_error_std_rad",),
+            )
+        return self
+
 
 class Sensors(Section):
     """Noise of the pressure and drum-speed sensors (before quantisation to the frame field)."""
 
-    pressure_noise_std_bar: Float = Field(ge=0.0, description="pressure sensor noise std")
-    drum_speed_noise_std_mps: Float = Field(ge=0.0, description="drum-speed sensor noise std")
+    pressure_noise_std_bar: Float = Field(
+        ge=0.0, le=10.0, description="pressure sensor noise std (sensors: ≈ 0.1 % of 300 bar)"
+    )
+    drum_speed_noise_std_mps: Float = Field(
+        ge=0.0, le=1.0, description="drum-speed sensor noise std"
+    )
 
 
 class Rig(Section):
@@ -149,9 +253,13 @@ class Rig(Section):
 class Burckhardt(Section):
     """Explicit Burckhardt coefficients: μ_B(κ) = c1 (1 − exp(−c2 κ)) − c3 κ."""
 
-    c1: Float = Field(gt=0.0, description="friction level (the peak is below c1)")
-    c2: Float = Field(gt=0.0, description="shape: the initial slope is c1 c2 − c3")
-    c3: Float = Field(ge=0.0, description="linear decrease at large slip")
+    c1: Float = Field(
+        gt=0.0, le=2.0, description="friction level (the peak is below c1; dry asphalt 1.28)"
+    )
+    c2: Float = Field(
+        gt=0.0, le=1000.0, description="shape: the initial slope is c1 c2 − c3 (ice 306)"
+    )
+    c3: Float = Field(ge=0.0, le=2.0, description="linear decrease at large slip")
 
     @model_validator(mode="after")
     def _positive_stiffness(self) -> Burckhardt:
@@ -232,8 +340,10 @@ class Braking(Section):
     )
     stop_speed_mps: Float = Field(
         default=3.0,
-        gt=0.0,
-        description="the stop is over (and ABS stops regulating) below this drum speed",
+        ge=SLIP_SPEED_FLOOR_MPS,
+        le=DRUM_SPEED_FIELD_MAX_MPS,
+        description="the stop is over (and ABS stops regulating) below this drum speed; at least "
+        "the plant's slip floor (below it the slip is regularised)",
     )
 
 
@@ -255,12 +365,19 @@ class Controller(Section):
         description="estimated: the ECU's estimates; true: plant truth (research mode)",
     )
     rate_hz: Float = Field(
-        default=1000.0, gt=0.0, description="control rate (ECU period 1/rate_hz)"
+        default=1000.0,
+        ge=MIN_CONTROL_RATE_HZ,
+        le=MAX_CONTROL_RATE_HZ,
+        description="control rate (ECU period 1/rate_hz; ABS ECUs: 100 Hz – 10 kHz)",
     )
-    profile_bar: time_series("bar", 0.0) | None = Field(  # type: ignore[valid-type]
+    profile_bar: (
+        time_series("bar", 0.0, COMMAND_FIELD_MAX_BAR, MAX_DURATION_S)  # type: ignore[valid-type]
+        | None
+    ) = Field(
         default=None,
         description="[[t_s, bar], ...] pressure points (pressure_profile; required there), "
-        "linear in between, held before the first and after the last point",
+        "linear in between, held before the first and after the last point; pressures in "
+        "[0, rig.brake.max_pressure_bar]",
     )
     params: dict[Str, Any] = Field(
         default_factory=dict, description="parameters of the controller type (see its module)"
@@ -506,9 +623,14 @@ class Scenario(Section):
     )
     description: Str = Field(default="", description="one line for people")
     duration_s: Float = Field(
-        gt=0.0, description="simulated time limit; a stop also ends below braking.stop_speed_mps"
+        gt=0.0,
+        le=MAX_DURATION_S,
+        description="simulated time limit; a stop also ends below braking.stop_speed_mps (the "
+        "run's traces must also fit in memory, see Limits)",
     )
-    seed: Int = Field(default=0, ge=0, description="seed of every random generator of the run")
+    seed: Int = Field(
+        default=0, ge=0, le=MAX_SEED, description="seed of every random generator of the run"
+    )
     rig: Rig = Field(description="the emulated rig")
     road: Road = Field(
         default_factory=lambda: Road(surface="dry_asphalt"), description="the road (drum surface)"
@@ -555,7 +677,82 @@ class Scenario(Section):
                     show(fault.tooth),
                     at=("faults", i, "tooth"),
                 )
+        self._check_rates()
+        self._check_cost()
         return self
+
+    def _check_rates(self) -> None:
+        """Keys bounding each other: brake lag and control period, pressure profile and P_max."""
+        period = 1.0 / self.controller.rate_hz
+        brake = self.rig.brake
+        if brake.time_constant_s < period / 2:
+            raise invalid(
+                f"a time constant ≥ half the control period ({period / 2:g} s at "
+                f"controller.rate_hz {number(self.controller.rate_hz)}: the plant's step)",
+                show(brake.time_constant_s),
+                at=("rig", "brake", "time_constant_s"),
+            )
+        for i, (_, bar) in enumerate(self.controller.profile_bar or ()):
+            if bar > brake.max_pressure_bar:
+                raise invalid(
+                    "a pressure ≤ rig.brake.max_pressure_bar "
+                    f"({number(brake.max_pressure_bar)} bar)",
+                    show(bar),
+                    at=("controller", "profile_bar", i, 1),
+                )
+
+    def _check_cost(self) -> None:
+        """What the run will hold and compute: edges per period, trace memory, plant substeps."""
+        rig, rate = self.rig, self.controller.rate_hz
+        period = 1.0 / rate
+        drum = rig.drum
+        inertial = drum.mode == "inertial"
+        v_max = drum.initial_speed_mps if inertial else max(v for _, v in drum.profile_mps)
+        per_rev = rig.encoder.teeth * (2 if rig.encoder.edges == "both" else 1)
+        edges_hz = edge_rate_hz(v_max, rig.wheel.radius_m, per_rev)
+        edges_hz += sum(f.rate_hz for f in self.faults if isinstance(f, ExtraEdges))
+        if edges_hz * period > MAX_EDGES_PER_PERIOD:
+            raise invalid(
+                f"at most {MAX_EDGES_PER_PERIOD} encoder edges per control period (the 16-bit "
+                "counter must not wrap within one): edges per revolution × v_max / (2π R) "
+                "(+ extra_edges rates) / controller.rate_hz",
+                f"{edges_hz * period:.0f} edges per period",
+                at=("rig", "encoder", "teeth"),
+            )
+        periods = n_periods(self.duration_s, rate)
+        memory = trace_bytes(periods, edges_hz * self.duration_s)
+        if memory > MAX_TRACE_BYTES:
+            raise invalid(
+                f"a run whose traces fit in {MAX_TRACE_BYTES >> 20} MiB (duration_s × "
+                f"controller.rate_hz × {TRACE_COLUMNS} columns, plus the encoder edges)",
+                f"{number(self.duration_s)} s at {number(rate)} Hz and {edges_hz:.0f} edges/s: "
+                f"≈ {memory / 2**20:.0f} MiB",
+                at=("duration_s",),
+            )
+        c1c2 = max(p.c1 * p.c2 for _, p in self.road.segments())
+        wheel = rig.wheel
+        mass = drum.equivalent_mass_kg if inertial else None
+        per_period = substeps_per_period(
+            wheel.vertical_load_n, wheel.radius_m, wheel.inertia_kgm2, mass, c1c2, period
+        )
+        if per_period > MAX_SUBSTEPS_PER_PERIOD:
+            raise invalid(
+                f"slip dynamics the plant integrates in ≤ {MAX_SUBSTEPS_PER_PERIOD} RK4 steps per "
+                "control period (F_z (R²/I + 1/M_eq) c1 c2 / v_min / rate_hz / 0.5, the "
+                "road's largest c1 c2)",
+                f"{per_period:.3g} steps (F_z {number(wheel.vertical_load_n)} N, R "
+                f"{number(wheel.radius_m)} m, I {number(wheel.inertia_kgm2)} kg m², c1 c2 "
+                f"{c1c2:.4g})",
+                at=("rig", "wheel"),
+            )
+        total = per_period * periods
+        if total > MAX_SUBSTEPS_RUN:
+            raise invalid(
+                f"a run of at most {MAX_SUBSTEPS_RUN:.0e} plant RK4 steps (duration_s × "
+                "controller.rate_hz × steps per period at the slip floor)",
+                f"{total:.3g} ({periods} periods × {per_period:.3g})",
+                at=("duration_s",),
+            )
 
     @property
     def source_path(self) -> Path | None:

@@ -93,10 +93,10 @@ CASES: list[tuple[str, dict[str, Any], str, str, str]] = [
         "negative mass",
         _with("rig.drum.equivalent_mass_kg", -350),
         "rig.drum.equivalent_mass_kg",
-        "a number > 0",
+        "a number ≥ 10",
         "-350",
     ),
-    ("zero inertia", _with("rig.wheel.inertia_kgm2", 0), "rig.wheel.inertia_kgm2", "> 0", "0"),
+    ("zero inertia", _with("rig.wheel.inertia_kgm2", 0), "rig.wheel.inertia_kgm2", "≥ 0.05", "0"),
     (
         "infinite duration",
         {**BASE, "duration_s": float("inf")},
@@ -269,8 +269,8 @@ CASES: list[tuple[str, dict[str, Any], str, str, str]] = [
         "a time < duration_s (3 s)",
         "3.0",
     ),
-    ("zero stop speed", _with("braking.stop_speed_mps", 0), "braking.stop_speed_mps", "> 0", "0"),
-    ("zero control rate", _with("controller.rate_hz", 0), "controller.rate_hz", "> 0", "0"),
+    ("zero stop speed", _with("braking.stop_speed_mps", 0), "braking.stop_speed_mps", "≥ 0.5", "0"),
+    ("zero control rate", _with("controller.rate_hz", 0), "controller.rate_hz", "≥ 100", "0"),
     (
         "fast mode over zenoh",
         {**BASE, "transport": {"kind": "zenoh", "mode": "fast"}},
@@ -648,5 +648,5 @@ def test_real_process_exit_code_and_stderr(tmp_path: Path) -> None:
     assert proc.stdout == ""
     assert proc.stderr.strip() == (
         f"hil-bench validate: error: {path}: rig.drum.equivalent_mass_kg: "
-        "expected a number > 0, found -350"
+        "expected a number ≥ 10, found -350"
     )

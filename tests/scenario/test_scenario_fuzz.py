@@ -131,6 +131,17 @@ RIG_NUMBERS = {
 }
 
 
+#: Key paths of the rules that bound keys against each other (each key alone is in range here).
+CROSS_KEY_RULES = {
+    "road.burckhardt.c3",  # c3 < c1·c2
+    "rig.encoder.pitch_error_std_rad",  # against the edge spacing 2π/E
+    "rig.brake.time_constant_s",  # against the control period
+    "rig.encoder.teeth",  # edges per control period
+    "rig.wheel",  # plant substeps per period
+    "duration_s",  # memory and cost of the run
+}
+
+
 @FUZZ
 @given(
     values=st.fixed_dictionaries(RIG_NUMBERS),
@@ -152,6 +163,6 @@ def test_what_the_schema_accepts_the_plant_accepts(values: dict, c: tuple) -> No
             }
         )
     except InputError as exc:
-        assert exc.key_path == "road.burckhardt.c3"  # c3 ≥ c1·c2: the only cross-key rule here
+        assert exc.key_path in CROSS_KEY_RULES, exc  # only rules between keys may reject
         return
     plant_params_from_dict(scenario.to_dict()["rig"], scenario.road.schedule())

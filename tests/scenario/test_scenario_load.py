@@ -333,6 +333,6 @@ def test_error_attributes_name_the_parts() -> None:
     assert (e.file, e.key_path, e.expected, e.found) == (
         "f.yaml",
         "rig.drum.equivalent_mass_kg",
-        "a number > 0",
+        "a number ≥ 10",
         "-1",
     )
