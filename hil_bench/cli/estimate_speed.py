@@ -63,9 +63,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="OUT.csv", help="output CSV")
 
 
-def read_edges_csv(path: str | Path) -> tuple[list[float], list[int]]:
-    """Times (s) and counter values of the edges in ``path``; InputError if malformed."""
+#: Largest |t_s| in capture-timer ticks: below 2**53 a time converts to whole ticks exactly.
+MAX_TIME_TICKS = 2**53
+
+
+def read_edges_csv(
+    path: str | Path, timer_tick_s: float = 1.0e-6
+) -> tuple[list[float], list[int]]:
+    """Times (s) and counter values of the edges in ``path``; InputError if malformed.
+
+    A time must be finite and at most 2**53 ticks of ``timer_tick_s`` in magnitude (beyond,
+    it has no exact tick count: 285 years at 1 µs).
+    """
     name = str(path)
+    max_t_s = MAX_TIME_TICKS * timer_tick_s
     try:
         with open(path, newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
@@ -104,6 +115,13 @@ def read_edges_csv(path: str | Path) -> tuple[list[float], list[int]]:
         if not math.isfinite(t_s):
             raise InputError(
                 name, f"line {line}, column t_s", "a finite time in seconds", repr(t_text)
+            )
+        if abs(t_s) > max_t_s:
+            raise InputError(
+                name,
+                f"line {line}, column t_s",
+                f"a time of at most {max_t_s:g} s in magnitude (2^53 ticks of --timer-tick-s)",
+                repr(t_text),
             )
         if times and not t_s > times[-1]:
             raise InputError(
@@ -161,7 +179,9 @@ def _params(args: argparse.Namespace):  # -> WheelSpeedParams (imported lazily)
     except ValueError as exc:
         name, _, rest = str(exc).partition(": ")
         expected, _, found = rest.removeprefix("expected ").partition(", found ")
-        raise InputError("command line", name, expected, found) from None
+        if name in ("teeth", "edges", "method", "timer_tick_s"):  # their own options
+            raise InputError("--" + name.replace("_", "-"), "", expected, found) from None
+        raise InputError("--param", name, expected, found) from None
 
 
 def _convert(key: str, raw: str, kind: object) -> object:
@@ -198,10 +218,13 @@ def estimate_rows(times: Sequence[float], counts: Sequence[int], params) -> list
 
 
 def run(args: argparse.Namespace) -> int:
-    params = _params(args)
-    times, counts = read_edges_csv(args.events)
-    rows = estimate_rows(times, counts, params)
+    from hil_bench.cli._paths import check_output_file
+
     out = Path(args.out)
+    check_output_file(out)
+    params = _params(args)
+    times, counts = read_edges_csv(args.events, params.timer_tick_s)
+    rows = estimate_rows(times, counts, params)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         with open(out, "w", newline="", encoding="utf-8") as f:

@@ -7,6 +7,9 @@ import json
 
 HELP = "run the plant process alone (the emulated rig) behind a zenoh or can link"
 
+#: Nodes whose heartbeat the plant can wait for (hil_bench.io.heartbeat.NODES but the plant).
+WAIT_FOR_NODES = ("ecu", "monitor")
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from hil_bench.cli.run import add_node_arguments
@@ -22,9 +25,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil_bench.cli.run import load_node_plan
+    from hil_bench.errors import InputError
     from hil_bench.runner.plant_node import PlantNode
 
-    wait_for = tuple(n for n in args.wait_for.split(",") if n)
+    wait_for = tuple(n.strip() for n in args.wait_for.split(",") if n.strip())
+    for name in wait_for:
+        if name not in WAIT_FOR_NODES:
+            raise InputError(
+                "--wait-for",
+                "",
+                f"comma-separated node names from {', '.join(WAIT_FOR_NODES)}",
+                repr(name),
+            )
     for stats in PlantNode(load_node_plan(args), wait_for, args.first_stop).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))
     return 0

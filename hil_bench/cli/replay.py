@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hil_bench.errors import InputError
+
 HELP = "re-run the ECU offline on a recorded bus log (.blf, .asc, .log)"
 
 
@@ -17,17 +19,52 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_set_argument(p)
 
 
+def check_recording(log: Path) -> int:
+    """The number of control periods in ``log``; InputError if it cannot be read to its end or
+    holds no period (a truncated, corrupted or foreign file is invalid input, not a failed run).
+
+    Reads the whole file once through the same reader as the replay
+    (:func:`hil_bench.io.recording.read_log`), before anything is written.
+    """
+    from hil_bench.io.recording import read_log
+    from hil_bench.messages import PeriodEnd
+
+    kind = log.suffix.lower()
+    periods = 0
+    try:
+        for _, msg in read_log(log):
+            periods += isinstance(msg, PeriodEnd)
+    except Exception as exc:  # python-can's readers raise many kinds on a damaged file
+        text = " ".join(str(exc).split())[:200]
+        raise InputError(
+            str(log),
+            "",
+            f"a {kind} bus recording that python-can reads to its end",
+            f"{type(exc).__name__}: {text}" if text else type(exc).__name__,
+        ) from None
+    if periods == 0:
+        raise InputError(
+            str(log),
+            "",
+            "a recording with at least one control period (PeriodEnd frames of hil_bench.dbc)",
+            "no period",
+        )
+    return periods
+
+
 def run(args: argparse.Namespace) -> int:
-    from hil_bench.errors import InputError
+    from hil_bench.cli._paths import check_output_folder
     from hil_bench.monitor.report import format_summary
     from hil_bench.runner.replay import replay_log
     from hil_bench.scenario.load import load_scenario
 
+    check_output_folder(args.out)
     scenario = load_scenario(args.scenario, args.overrides)
     if not args.log.is_file():
         raise InputError(str(args.log), "", "a bus recording file", "no such file")
     if args.log.suffix.lower() not in (".blf", ".asc", ".log"):
         raise InputError(str(args.log), "", "a .blf, .asc or .log recording", args.log.suffix)
+    check_recording(args.log)
     args.out.mkdir(parents=True, exist_ok=True)
     summary = replay_log(args.log, scenario, args.out)
     rep = summary["replay"]

@@ -67,10 +67,12 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_node_plan(args: argparse.Namespace):
     """The plan of a node process (one stop unless --plan); a node runs over a link."""
+    from hil_bench.cli._paths import check_output_folder
     from hil_bench.errors import InputError
     from hil_bench.runner.plan import Plan
     from hil_bench.scenario.load import load_scenario
 
+    check_output_folder(args.out)
     overrides = scenario_overrides(args)
     scenario = load_scenario(args.scenario, overrides)
     if scenario.transport.kind == "inproc":
@@ -99,11 +101,13 @@ def parse_rerun(values: list[str]) -> tuple[str, str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil_bench.cli._paths import check_output_folder
     from hil_bench.runner.processes import NodeProcessError
     from hil_bench.runner.run import run_scenario
     from hil_bench.scenario.load import load_scenario
 
     rerun_mode, rerun_url = parse_rerun(args.rerun)
+    check_output_folder(args.out)
     scenario = load_scenario(args.scenario, scenario_overrides(args))
     out = args.out if args.out is not None else Path("runs") / scenario.name
     try:

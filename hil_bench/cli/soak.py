@@ -28,9 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil_bench.cli._paths import check_output_folder
     from hil_bench.errors import InputError
     from hil_bench.runner.soak import SOAK_SCENARIOS, run_soak, soak_checks
 
+    check_output_folder(args.out)
     if not args.duration > 0:
         raise InputError("--duration", "", "a positive number of seconds", str(args.duration))
     missing = [n for n in SOAK_SCENARIOS if not (args.scenarios / n).is_file()]

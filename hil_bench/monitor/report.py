@@ -45,7 +45,8 @@ def format_summary(summary: Mapping[str, Any], run_dir: Path | None = None) -> s
         lines.append(
             f"  check     {mark} {check['name']} = {_fmt(check['value'])} (limit {check['limit']})"
         )
-    lines.append(f"  verdict   {'PASSED' if summary['passed'] else 'FAILED'}")
+    note = f" ({summary['verdict_note']})" if summary.get("verdict_note") else ""
+    lines.append(f"  verdict   {'PASSED' if summary['passed'] else 'FAILED'}{note}")
     if run_dir is not None:
         lines.append(f"  run folder {run_dir}")
     return "\n".join(lines)

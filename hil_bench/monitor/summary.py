@@ -16,6 +16,8 @@ from hil_bench.monitor.metrics import rmse, stop_metrics
 SPEED_WARMUP_S = 0.5
 #: XBS errors are taken while braking is active, from this long after the brake onset.
 XBS_WARMUP_S = 0.1
+#: summary.json ``verdict_note`` of a scenario with ``checks: {}`` (it passes vacuously).
+VACUOUS_VERDICT = "no checks: verdict vacuous"
 
 
 @dataclass(frozen=True)
@@ -124,4 +126,6 @@ def build_summary(
     }
     summary["checks"] = evaluate_checks(ctx.checks, summary)
     summary["passed"] = all(c["passed"] for c in summary["checks"])
+    if not summary["checks"]:
+        summary["verdict_note"] = VACUOUS_VERDICT  # passed, but nothing was checked
     return summary

@@ -5,8 +5,8 @@ the configured standard deviation (its own seeded stream), and quantises to the 
 its frame field (``hil_bench.messages``): ``n = round(x / res)``, clamped to the field's raw
 range ``0 <= n <= n_max`` (after rounding, so the value never rounds past the field limit; a
 real sensor saturates at its full scale), value ``n * res``. The value is the integer times the
-resolution, so encoding it into the DBC field
-(integer raw value, that scale) and decoding gives back the same float, bit for bit (DESIGN §1).
+resolution, so encoding it into the DBC field (integer raw value, that scale) and decoding
+gives back the same float, bit for bit (DESIGN §1).
 """
 
 from __future__ import annotations

@@ -30,7 +30,15 @@ from hil_bench.plant.tyre import ROAD_PRESETS, peak_mu, peak_slip
 from hil_bench.scenario.base import Section, number, plain
 from hil_bench.scenario.faults import FAULT_MODELS, SENSOR_UNITS, Fault, fault_kind
 from hil_bench.scenario.load import rig_presets
-from hil_bench.scenario.schema import CHECKS, DEFAULT_RIG_PRESET, Scenario
+from hil_bench.monitor.summary import VACUOUS_VERDICT
+from hil_bench.scenario import limits
+from hil_bench.scenario.schema import (
+    CHECKS,
+    DEFAULT_RIG_PRESET,
+    MAX_HARMONIC_SLOPE,
+    MAX_PITCH_ERROR_FRACTION,
+    Scenario,
+)
 from hil_bench.scenario.sections import DataclassSection
 
 #: Unit suffix of a key name → unit (longest suffix first).
@@ -311,6 +319,9 @@ _CHECKS_INTRO = """\
 `checks:` maps a check name to its limit. A name ending in `_min` passes when the run's value is
 at least the limit, `_max` when at most; a value that could not be computed (null in
 `summary.json`) fails. Each check becomes a JUnit test case. Unknown names are errors.
+`checks: {{}}` is allowed: the run then passes vacuously, and says so — `summary.json` has
+`verdict_note: "{vacuous}"`, the printed summary ends `PASSED ({vacuous})`, and `junit.xml` has
+no test case.
 """
 
 _CODE = """
@@ -388,7 +399,7 @@ def render(scenarios_dir: Path | None = None) -> str:
     ]
     lines += _table(("kind", "family", "parameters", "effect"), fault_rows)
     lines.append("")
-    lines.append(_CHECKS_INTRO)
+    lines.append(_CHECKS_INTRO.format(vacuous=VACUOUS_VERDICT))
     lines += _table(
         ("check", "unit", "limit range", "bounds"),
         [
@@ -401,12 +412,68 @@ def render(scenarios_dir: Path | None = None) -> str:
             for n, c in CHECKS.items()
         ],
     )
+    lines.append("")
+    lines += limits_section()
     lines.append(_CODE)
     if scenarios_dir is not None:
         lines.append("\n## Shipped scenarios\n")
         lines.append("In `scenarios/`; each validates (a test runs `hil-bench validate` on all).\n")
         lines += _table(("file", "description"), _scenario_rows(scenarios_dir))
     return "\n".join(lines) + "\n"
+
+
+_LIMITS_INTRO = """\
+## Limits
+
+Besides each key's own range (the tables above: around real rigs, with a wide margin), a
+scenario must keep these limits between keys, set by the frame fields of
+`hil_bench/io/hil_bench.dbc`, the plant's integration and what a run may cost. Each is checked
+before anything runs (by `validate` and by every command that loads a scenario) and reported at
+the key named here. Last, every part of the run is built once without being stepped (plant,
+encoder, sensors, ECU, controller, fault injectors, link settings, monitor): a part that
+refuses its values is reported at the scenario section it is built from.
+"""
+
+
+def limits_section() -> list[str]:
+    """The Limits section: each limit with its value, the key it is reported at and its reason."""
+    e_max = limits.MAX_EDGES_PER_PERIOD
+    rows = [
+        ("pressure sensor full scale", f"{number(limits.PRESSURE_FIELD_MAX_BAR)} bar",
+         "`rig.brake.max_pressure_bar`; pressure sensor faults",
+         "PressureSensor.pressure_bar is 16-bit signed × 0.01 bar; a reading saturates there "
+         "(clamped after rounding, so it never rounds past the field)"),
+        ("drum speed full scale", f"{number(limits.DRUM_SPEED_FIELD_MAX_MPS)} m/s",
+         "`rig.drum.initial_speed_mps`, `rig.drum.profile_mps`, `braking.stop_speed_mps`; "
+         "drum-speed sensor faults",
+         "DrumSpeed.speed_mps is 16-bit unsigned × 0.001 m/s"),
+        ("brake command full scale", f"{number(limits.COMMAND_FIELD_MAX_BAR)} bar",
+         "`controller.profile_bar`", "BrakeCommand.pressure_cmd_bar is 16-bit unsigned × 0.01 bar"),
+        ("profile below P_max", "≤ `rig.brake.max_pressure_bar`", "`controller.profile_bar[i][1]`",
+         "the plant rejects a command above its saturation"),
+        ("sensor fault magnitudes", "\\|std\\|, \\|bias\\|, \\|rate_per_s\\| ≤ full scale",
+         "`faults[i].std`, `.bias`, `.rate_per_s`",
+         "beyond it the reading sits at a rail for every value"),
+        ("brake lag", "≥ half the control period", "`rig.brake.time_constant_s`",
+         "the plant's nominal RK4 step is half a period"),
+        ("edges per control period", f"≤ {e_max}", "`rig.encoder.teeth`",
+         "edges per revolution × v_max / (2π R) (+ extra_edges rates) / rate_hz: the 16-bit "
+         "edge counter must not wrap within one period"),
+        ("pitch error", f"std ≤ {number(MAX_PITCH_ERROR_FRACTION)} × 2π/E",
+         "`rig.encoder.pitch_error_std_rad`", "E edges per revolution: the edges keep their order"),
+        ("harmonics", f"Σ k·\\|A_k\\| ≤ {number(MAX_HARMONIC_SLOPE)}", "`rig.encoder.harmonics_rad`",
+         "the angle map φ + f(φ) keeps a slope ≥ 0.5: the edges keep their order"),
+        ("trace memory", f"≤ {limits.MAX_TRACE_BYTES >> 20} MiB", "`duration_s`",
+         f"periods × {limits.TRACE_COLUMNS} columns × {limits.BYTES_PER_VALUE} B + edges × "
+         f"{limits.BYTES_PER_EDGE} B (measured: a run holds its truth and ECU rows, then writes "
+         "them); at 1 kHz and the tudelft rig about 8 minutes of simulated time"),
+        ("plant steps per period", f"≤ {limits.MAX_SUBSTEPS_PER_PERIOD}", "`rig.wheel`",
+         "RK4 substeps at the slip floor: F_z (R²/I + 1/M_eq) c1 c2 / v_min × period / 0.5 (the "
+         "plant keeps the slip mode's rate × step ≤ 0.5)"),
+        ("plant steps per run", f"≤ {limits.MAX_SUBSTEPS_RUN:.0e}", "`duration_s`",
+         "periods × steps per period (≈ 2 µs each)"),
+    ]  # fmt: skip
+    return [_LIMITS_INTRO, *_table(("limit", "value", "reported at", "why"), rows), ""]
 
 
 def main(argv: list[str] | None = None) -> None:

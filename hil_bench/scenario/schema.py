@@ -172,10 +172,10 @@ class Encoder(Section):
     """The wheel encoder (code wheel with angle errors) and its capture timer."""
 
     teeth: Int = Field(
-        ge=1,
+        ge=4,
         le=4096,
-        description="N: teeth of the code wheel (ABS tone wheels 40–100); at most 4096, so the "
-        "16-bit edge counter cannot wrap within one control period",
+        description="N: teeth of the code wheel (ABS tone wheels 40–100); at least 4 for the "
+        "ECU's speed estimator, at most 4096 (see Limits: edges per control period)",
     )
     edges: Literal["rising", "both"] = Field(
         description="rising: one edge per tooth; both: rising and falling (2N per revolution)"

@@ -119,6 +119,31 @@ BAD_CASES = [
         "t_s,count\n0.001\n",
         "line 2: expected 2 fields like the header, found 1 fields",
     ),
+    (
+        "absurd time",
+        "t_s,count\n1e308,1\n",
+        "line 2, column t_s: expected a time of at most 9.0072e+09 s in magnitude "
+        "(2^53 ticks of --timer-tick-s), found '1e308'",
+    ),
+    (
+        "absurd negative time",
+        "t_s,count\n-1e20,1\n",
+        "line 2, column t_s: expected a time of at most 9.0072e+09 s in magnitude "
+        "(2^53 ticks of --timer-tick-s), found '-1e20'",
+    ),
+    (
+        "time going back",
+        "t_s,count\n0.002,1\n0.001,2\n",
+        "line 3, column t_s: expected a time after the previous edge's 0.002 s (strictly "
+        "increasing), found '0.001'",
+    ),
+    (
+        "count of 5000 digits",
+        "t_s,count\n0.001," + "9" * 5000 + "\n",
+        "line 2, column count: expected a non-negative integer edge count, found '"
+        + "9" * 5000
+        + "'",
+    ),
 ]
 
 
@@ -143,7 +168,10 @@ def test_missing_file_and_bad_parameters_exit_2(
     events = tmp_path / "edges.csv"
     _events(events)
     assert main(["estimate-speed", str(events), "--teeth", "2", "--out", out]) == 2
-    assert "teeth: expected an integer in [4, 10000], found 2" in capsys.readouterr().err
+    assert "--teeth: expected an integer in [4, 10000], found 2" in capsys.readouterr().err
+    assert main(["estimate-speed", str(events), "--teeth", "60", "--timer-tick-s", "nan",
+                 "--out", out]) == 2  # fmt: skip
+    assert "--timer-tick-s: expected a number in" in capsys.readouterr().err
     assert (
         main(
             ["estimate-speed", str(events), "--teeth", "60", "--param", "fit_order=x", "--out", out]
@@ -156,3 +184,19 @@ def test_missing_file_and_bad_parameters_exit_2(
         == 2
     )
     assert "--param: bogus: expected NAME=VALUE" in capsys.readouterr().err
+
+
+def test_out_naming_a_folder_or_below_a_file_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    events = tmp_path / "edges.csv"
+    _events(events)
+    assert main(["estimate-speed", str(events), "--teeth", "60", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err
+        == f"hil-bench estimate-speed: error: --out: expected an output file (existing or new), found {tmp_path}: a folder"
+    )
+    below_file = events / "speed.csv"
+    assert main(["estimate-speed", str(events), "--teeth", "60", "--out", str(below_file)]) == 2
+    assert f"{events} is a file, not a folder" in capsys.readouterr().err
