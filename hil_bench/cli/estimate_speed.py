@@ -67,9 +67,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 MAX_TIME_TICKS = 2**53
 
 
-def read_edges_csv(
-    path: str | Path, timer_tick_s: float = 1.0e-6
-) -> tuple[list[float], list[int]]:
+def read_edges_csv(path: str | Path, timer_tick_s: float = 1.0e-6) -> tuple[list[float], list[int]]:
     """Times (s) and counter values of the edges in ``path``; InputError if malformed.
 
     A time must be finite and at most 2**53 ticks of ``timer_tick_s`` in magnitude (beyond,

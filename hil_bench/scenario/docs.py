@@ -26,12 +26,12 @@ from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
+from hil_bench.monitor.summary import VACUOUS_VERDICT
 from hil_bench.plant.tyre import ROAD_PRESETS, peak_mu, peak_slip
+from hil_bench.scenario import limits
 from hil_bench.scenario.base import Section, number, plain
 from hil_bench.scenario.faults import FAULT_MODELS, SENSOR_UNITS, Fault, fault_kind
 from hil_bench.scenario.load import rig_presets
-from hil_bench.monitor.summary import VACUOUS_VERDICT
-from hil_bench.scenario import limits
 from hil_bench.scenario.schema import (
     CHECKS,
     DEFAULT_RIG_PRESET,
@@ -150,7 +150,7 @@ def _is_empty_default(value: BaseModel) -> bool:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    return text.replace("|", "|").replace("\n", " ")
 
 
 def _section_of(hint: Any) -> type[Section] | None:
@@ -451,7 +451,7 @@ def limits_section() -> list[str]:
          "`controller.profile_bar`", "BrakeCommand.pressure_cmd_bar is 16-bit unsigned × 0.01 bar"),
         ("profile below P_max", "≤ `rig.brake.max_pressure_bar`", "`controller.profile_bar[i][1]`",
          "the plant rejects a command above its saturation"),
-        ("sensor fault magnitudes", "\\|std\\|, \\|bias\\|, \\|rate_per_s\\| ≤ full scale",
+        ("sensor fault magnitudes", "|std|, |bias|, |rate_per_s| ≤ full scale",
          "`faults[i].std`, `.bias`, `.rate_per_s`",
          "beyond it the reading sits at a rail for every value"),
         ("brake lag", "≥ half the control period", "`rig.brake.time_constant_s`",
@@ -461,7 +461,8 @@ def limits_section() -> list[str]:
          "edge counter must not wrap within one period"),
         ("pitch error", f"std ≤ {number(MAX_PITCH_ERROR_FRACTION)} × 2π/E",
          "`rig.encoder.pitch_error_std_rad`", "E edges per revolution: the edges keep their order"),
-        ("harmonics", f"Σ k·\\|A_k\\| ≤ {number(MAX_HARMONIC_SLOPE)}", "`rig.encoder.harmonics_rad`",
+        ("harmonics", f"Σ k·|A_k| ≤ {number(MAX_HARMONIC_SLOPE)}",
+         "`rig.encoder.harmonics_rad`",
          "the angle map φ + f(φ) keeps a slope ≥ 0.5: the edges keep their order"),
         ("trace memory", f"≤ {limits.MAX_TRACE_BYTES >> 20} MiB", "`duration_s`",
          f"periods × {limits.TRACE_COLUMNS} columns × {limits.BYTES_PER_VALUE} B + edges × "

@@ -193,9 +193,9 @@ def test_out_naming_a_folder_or_below_a_file_exits_2(
     _events(events)
     assert main(["estimate-speed", str(events), "--teeth", "60", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
-    assert (
-        err
-        == f"hil-bench estimate-speed: error: --out: expected an output file (existing or new), found {tmp_path}: a folder"
+    assert err == (
+        "hil-bench estimate-speed: error: --out: expected an output file (existing or new), "
+        f"found {tmp_path}: a folder"
     )
     below_file = events / "speed.csv"
     assert main(["estimate-speed", str(events), "--teeth", "60", "--out", str(below_file)]) == 2
