@@ -150,7 +150,7 @@ def _is_empty_default(value: BaseModel) -> bool:
 
 
 def _cell(text: str) -> str:
-    return text.replace("|", "|").replace("\n", " ")
+    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def _section_of(hint: Any) -> type[Section] | None:
