@@ -62,7 +62,8 @@ SCENARIO_CASES: list[tuple[str, Path, list[str], str]] = [
     ("profile speed past the drum field", ABS,
      ["rig.drum={mode: speed_profile, profile_mps: [[0, 20], [1, 100]]}"],
      "rig.drum.profile_mps[1][1]"),
-    ("profile time 1e300", ABS, ["rig.drum={mode: speed_profile, profile_mps: [[0, 20], [1e300, 20]]}"],
+    ("profile time 1e300", ABS,
+     ["rig.drum={mode: speed_profile, profile_mps: [[0, 20], [1e300, 20]]}"],
      "rig.drum.profile_mps[1][0]"),
     # limits between keys, and what a run costs
     ("traces of 3000 s at 1 kHz", ABS, ["duration_s=3000"], "duration_s"),
