@@ -181,8 +181,7 @@ def run_parts(scenario: Scenario) -> dict[str, Callable[[], Any]]:
     builder once without stepping anything, so a scenario a run would reject is rejected
     before anything runs; the runner builds the same parts through the same functions.
     """
-    from hil_bench.io.heartbeat import NODES
-    from hil_bench.runner.link_setup import link_config, link_fault_filter
+    from hil_bench.runner.link_setup import link_fault_filter
 
     return {
         "rig": lambda: Plant(plant_params(scenario)),
@@ -193,9 +192,28 @@ def run_parts(scenario: Scenario) -> dict[str, Callable[[], Any]]:
             link_fault_filter(scenario, "sensors"),
             link_fault_filter(scenario, "commands"),
         ),
-        "transport": lambda: {node: link_config(scenario, node) for node in NODES},
+        "transport": lambda: link_settings(scenario),
         "checks": lambda: monitor_setup(scenario),
     }
+
+
+def link_settings(scenario: Scenario) -> dict[str, dict[str, Any]]:
+    """Each node's ``open_link`` settings; a CAN interface python-can does not know is refused
+    here, where the scenario is read, rather than by every node process at start-up."""
+    from hil_bench.io.heartbeat import NODES
+    from hil_bench.runner.link_setup import link_config
+
+    settings = {node: link_config(scenario, node) for node in NODES}
+    if scenario.transport.kind == "can":
+        from can.interfaces import VALID_INTERFACES
+
+        name = scenario.transport.can.interface
+        if name not in VALID_INTERFACES:
+            raise ValueError(
+                f"transport.can.interface: {name!r} is not a python-can interface "
+                "(udp_multicast, socketcan, virtual, ...)"
+            )
+    return settings
 
 
 def needs_truth(scenario: Scenario) -> bool:

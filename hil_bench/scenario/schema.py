@@ -477,9 +477,9 @@ class Can(Section):
     )
     bitrate: Int = Field(
         default=1_000_000,
-        gt=0,
+        ge=10_000,
         le=1_000_000,
-        description="nominal bit rate",
+        description="nominal bit rate (classic CAN: 10 kbit/s to 1 Mbit/s)",
         json_schema_extra={"unit": "bit/s"},
     )
     fd: Bool = Field(
