@@ -99,8 +99,8 @@ def parse_rerun(values: list[str]) -> tuple[str, str | None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil_bench.runner.processes import NodeProcessError
     from hil_bench.runner.run import run_scenario
+    from hil_bench.runner.supervisor import NodeProcessError
     from hil_bench.scenario.load import load_scenario
 
     rerun_mode, rerun_url = parse_rerun(args.rerun)

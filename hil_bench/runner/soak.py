@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from hil_bench.runner.plan import Plan
-from hil_bench.runner.processes import STOP_GRACE_S, isolated_transport
+from hil_bench.runner.processes import isolated_transport
+from hil_bench.runner.supervisor import STOP_GRACE_S
 
 #: The roads a soak cycles through.
 SOAK_SCENARIOS = (
