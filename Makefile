@@ -8,7 +8,7 @@ export RERUN_ANALYTICS ?= 0
 
 LOCK := requirements.lock
 
-.PHONY: demo test bench soak lint venv upgrade clean
+.PHONY: demo test bench soak lint venv upgrade reference clean
 
 # Every dependency, direct and transitive, dev tools and the build backend included, comes from
 # the lock file with its hash; the project itself is installed editable on top, without deps.
@@ -41,6 +41,10 @@ upgrade: $(STAMP)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r $(LOCK)
 	@touch $(STAMP)
 	$(MAKE) test
+
+# A deliberate change of behaviour: regenerate tests/reference (commit it with the reason).
+reference: $(STAMP)
+	$(BIN)/python tests/reference/reference.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check hil_bench tests
