@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from hil_bench.errors import InputError
+from hil_bench.sweep.cost import expected_sim_s
 from hil_bench.sweep.point import (
     PointOutcome,
     PointTask,
@@ -49,6 +50,7 @@ class PlannedPoint:
     point: Point
     overrides: tuple[str, ...]
     resolved: dict[str, Any]
+    cost: float  # expected simulated seconds (longest first, :mod:`.cost`)
 
 
 @dataclass(frozen=True)
@@ -96,7 +98,7 @@ def plan_points(scenario: Path, spec: SweepSpec) -> list[PlannedPoint]:
             origin = spec.origin_of(key) or str(scenario)
             found = f"{transport.kind} {transport.mode} (point {point.index})"
             raise InputError(origin, key, "inproc fast (a sweep runs inproc fast points)", found)
-        planned.append(PlannedPoint(point, overrides, resolved.to_dict()))
+        planned.append(PlannedPoint(point, overrides, resolved.to_dict(), expected_sim_s(resolved)))
     return planned
 
 
@@ -124,7 +126,9 @@ def run_sweep(
         summary = read_done_point(folder, p.resolved)
         if summary is not None:
             done[p.point.index] = PointResult(p.point, summary, read_point_wall_s(folder))
-    todo = [p for p in planned if p.point.index not in done]
+    todo = sorted(
+        (p for p in planned if p.point.index not in done), key=lambda p: (-p.cost, p.point.index)
+    )
     scenario_bytes = scenario.read_bytes()
     tasks = [PointTask(p.point.index, scenario.name, scenario_bytes, p.overrides) for p in todo]
     by_index = {p.point.index: p for p in planned}
