@@ -147,3 +147,22 @@ def test_resume_skips_points_already_done(local_sweep, scenario, single_runs):
     assert _sweep(scenario, local_sweep, "--engine", "dask") in (0, 1)
     report = json.loads((local_sweep / "sweep.json").read_text())
     assert (report["ran"], report["skipped"]) == (0, 4)
+
+
+def test_existing_dask_cluster_through_scheduler(tmp_path, scenario):
+    """``--scheduler``: the client connects to a running cluster (here a loopback one)."""
+    from dask.distributed import LocalCluster
+
+    grid = ["--grid", "seed=1,2", "--set", "duration_s=0.6"]
+    with LocalCluster(
+        host="127.0.0.1", dashboard_address=None, n_workers=1, threads_per_worker=1
+    ) as cluster:
+        out = tmp_path / "sweep"
+        argv = ["sweep", str(scenario), *grid, "--out", str(out), "--quiet", "--engine", "dask"]
+        main([*argv, "--scheduler", cluster.scheduler_address])
+    single = tmp_path / "single"
+    main(["run", str(scenario), "--set", "duration_s=0.6", "--set", "seed=2", "--out", str(single)])
+    for name in SAME_BYTES:
+        assert (out / "points" / "1" / name).read_bytes() == (single / name).read_bytes(), name
+    report = json.loads((out / "sweep.json").read_text())
+    assert report["engine"] == f"Dask cluster at {cluster.scheduler_address}, 1 workers"
