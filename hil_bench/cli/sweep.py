@@ -6,8 +6,12 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hil_bench.cli.run import add_set_argument
+
+if TYPE_CHECKING:
+    from hil_bench.sweep.sweep import Engine
 
 HELP = "run a scenario over a grid of --set values (local pool or Dask); results.csv and plots"
 
@@ -53,13 +57,13 @@ def _positive(text: str, arg: str, kind: type) -> float:
         value = kind(text)
     except ValueError:
         value = None
-    if value is None or value <= 0:
+    if value is None or not 0 < value < float("inf"):
         noun = "an integer ≥ 1" if kind is int else "a number > 0"
         raise InputError(arg, "", noun, repr(text))
     return value
 
 
-def make_engine(args: argparse.Namespace, n_points: int):
+def make_engine(args: argparse.Namespace, n_points: int) -> Engine:
     """The engine the arguments ask for (checked, not yet started)."""
     from hil_bench.errors import InputError
 

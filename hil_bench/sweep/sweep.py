@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -35,12 +36,16 @@ POINTS_DIR = "points"
 
 
 class Engine(Protocol):
+    """Where points run: a context manager that starts and stops the workers, and ``run``."""
+
     name: str
 
     def describe(self) -> str: ...
     def __enter__(self) -> Engine: ...
-    def __exit__(self, *exc: object) -> None: ...
-    def run(self, tasks: list[PointTask]) -> Any: ...
+    def __exit__(self, *exc: Any) -> None: ...
+    def run(self, tasks: Sequence[PointTask]) -> Iterator[PointOutcome]:
+        """Submit the tasks in the order given; yield their outcomes as they finish."""
+        ...
 
 
 @dataclass(frozen=True)
