@@ -214,6 +214,7 @@ def a_file(tmp_path: Path) -> Path:
         ["monitor", str(ABS), "--transport", "zenoh"],
         ["soak", "--duration", "1", "--transport", "zenoh"],
         ["replay", str(REPO / "README.md"), "--scenario", str(ABS)],
+        ["sweep", str(ABS), "--grid", "rig.drum.initial_speed_mps=20,25"],
     ],
     ids=lambda c: c[0],
 )
