@@ -80,7 +80,12 @@ def load_node_plan(args: argparse.Namespace):
             str(args.scenario), "transport.kind", "zenoh or can (--transport)", "inproc"
         )
     if args.plan is not None:
-        return Plan.read(args.plan)
+        try:
+            return Plan.read(args.plan)
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            found = " ".join(str(exc).split())[:200] or type(exc).__name__
+            expected = "a session plan written by hil-bench soak"
+            raise InputError("--plan", "", expected, found) from None
     out = args.out if args.out is not None else Path("runs") / scenario.name
     return Plan.single(args.scenario, overrides, out)
 

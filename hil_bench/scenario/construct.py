@@ -20,6 +20,10 @@ from hil_bench.scenario.schema import Scenario
 _KEY_PREFIX = re.compile(r"^((?:rig|ecu|controller|faults|transport)(?:\.[A-Za-z_][\w\[\]]*)*): ")
 
 
+#: Rig sections whose components name themselves first in their errors (``encoder teeth ...``).
+_RIG_SECTIONS = ("wheel", "drum", "brake", "encoder", "sensors")
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
     return text if len(text) <= 240 else text[:237] + "..."
@@ -38,8 +42,11 @@ def check_construction(scenario: Scenario, file: str) -> None:
             found = _one_line(exc)
             match = _KEY_PREFIX.match(found)
             path = key
+            first_word = found.split(" ", 1)[0]
             if match and match.group(1).split(".")[0] == key:
                 path, found = match.group(1), found[match.end() :]
+            elif key == "rig" and first_word in _RIG_SECTIONS:  # "encoder angle errors ..."
+                path = f"rig.{first_word}"
             raise InputError(
                 file, path, f"values the {key} part of the run accepts", found
             ) from None

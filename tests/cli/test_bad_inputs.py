@@ -81,6 +81,14 @@ SCENARIO_CASES: list[tuple[str, Path, list[str], str]] = [
      "rig.encoder.pitch_error_std_rad"),
     ("profile above P_max", OPEN_LOOP, ["controller.profile_bar=[[0.0, 0.0], [0.5, 200.0]]"],
      "controller.profile_bar[1][1]"),
+    # each key in range, refused only when the part is built (the encoder draws its pitch
+    # errors from the seed; here a falling edge overtakes the next rising one)
+    ("encoder whose edges reorder when built", ABS,
+     ["rig.encoder.teeth=4096", "rig.encoder.edges=both", "rig.encoder.pulse_width_error=0.49",
+      "rig.encoder.pitch_error_std_rad=3e-5"], "rig.encoder: expected values the rig part"),
+    ("unknown python-can interface", ABS,
+     ["transport.kind=can", "transport.can.interface=nosuchbus", "transport.can.channel=x"],
+     "transport.can.interface"),
     # fault parameters
     ("extra edges at 1 THz", ABS,
      [_faults({"kind": "extra_edges", "start_s": 0.5, "rate_hz": 1e12})], "faults[0].rate_hz"),
@@ -319,3 +327,17 @@ def test_subprocess_prints_no_traceback(tmp_path: Path) -> None:
         "(set by --set)"
     )
     assert yaml.safe_load(proc.stdout or "null") is None
+
+
+@pytest.mark.parametrize(
+    "content", [None, "not json", '{"x": 1}'], ids=["missing", "garbage", "wrong keys"]
+)
+def test_a_bad_session_plan_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None
+) -> None:
+    plan = tmp_path / "plan.json"
+    if content is not None:
+        plan.write_text(content)
+    assert main(["ecu", str(ABS), "--transport", "zenoh", "--plan", str(plan)]) == 2
+    message = _one_line(capsys.readouterr().err, "ecu")
+    assert "--plan: expected a session plan written by hil-bench soak, found" in message
