@@ -279,8 +279,12 @@ It is validated completely before anything runs (`hil-bench validate SCENARIO.ya
 - **YAML details**: `1e-6` is read as a number (YAML 1.2; plain PyYAML would read a string);
   a key given twice is an error; only plain data is allowed (`yaml.safe_load` rules, no tags).
 - **Errors** name the file, the key path, what was expected and what was found, e.g.
-  `scenarios/x.yaml: rig.drum.equivalent_mass_kg: expected a number > 0, found -350`, and
+  `scenarios/x.yaml: rig.drum.equivalent_mass_kg: expected a number ≥ 10, found -350`, and
   give exit code 2 (DESIGN §5). Nothing runs.
+- **Every number has a range** (the `range` column), chosen around real rigs with a wide margin
+  and bounded by what the frames carry; keys that bound each other and what a run may cost
+  (memory, integration steps) are in Limits below. `validate` then builds every part of the run
+  without stepping it, so whatever `run` would refuse, `validate` refuses.
 
 Point lists (`profile_mps`, `profile_bar`) are `[[t_s, value], ...]` with at least one point and
 times strictly increasing and ≥ 0; between points the value is interpolated, before the first
