@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveParams
+
 if TYPE_CHECKING:
     import rerun.blueprint as rrb
 
@@ -28,6 +30,9 @@ EVENTS_ROOT = "/events"
 OTHER_ROOT = "/other"
 #: Entity of the encoder edge-interval points (:meth:`RerunSink.log_edges`).
 EDGE_INTERVAL_ENTITY = "/encoder/edge_interval_us"
+#: Column of :meth:`RerunSink.log_columns` that says where the XBS observers are valid (1) or
+#: not (0): the series marked ``observer`` get a gap there instead of a line. It is not drawn.
+OBSERVERS_VALID = "observers_valid"
 
 Rgb = tuple[int, int, int]
 
@@ -43,10 +48,12 @@ RED: Rgb = (240, 60, 60)
 
 @dataclass(frozen=True, slots=True)
 class Plot:
-    """One time-series view: the entity subtree ``/<group>`` and its title with the y unit."""
+    """One time-series view: the entity subtree ``/<group>``, its title with the y unit, and the
+    y-axis range it opens with (None: fitted to the data)."""
 
     group: str
     title: str
+    y_range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +65,8 @@ class Series:
     color: Rgb
     step: bool = False  #: True for piecewise-constant signals (ABS phase): drawn as steps
     truth: bool = False  #: plant truth: drawn wider, underneath the estimates' colours
+    #: an XBS observer's output: not drawn where the observers are not valid (OBSERVERS_VALID)
+    observer: bool = False
 
     @property
     def width(self) -> float:
@@ -67,6 +76,18 @@ class Series:
         return f"/{self.group}/{key}"
 
 
+#: y-axis of the XBS view. Burckhardt roads (DESIGN §2, Kiencke & Nielsen's table): the XBS
+#: dμ/dλ = c1·c2·e^(−c2·κ) − c3 runs from c1·c2 − c3 at zero slip (30.19 on dry asphalt, the
+#: largest preset) down to ≈ −c3 at full slip (−0.67 on dry cobblestone, the lowest); the margin
+#: shows estimates that are a few units off, and no end-of-stop spike can stretch the axis.
+XBS_RANGE = (-5.0, 40.0)
+_BOX = SwitchedAdaptiveParams()
+#: y-axes of ĉ and d̂: the switched adaptive observer's projection box (θ̂ never leaves it), from
+#: 0, so a bound-hitting estimate shows as such. c and d have their own views: c = c2 is 6–306
+#: over the presets, d = c2·c3 is 0–12.5.
+THETA_C_RANGE = (0.0, _BOX.theta_c_max)
+THETA_D_RANGE = (_BOX.theta_d_min, _BOX.theta_d_max)
+
 PLOTS: dict[str, Plot] = {
     p.group: p
     for p in (
@@ -74,8 +95,9 @@ PLOTS: dict[str, Plot] = {
         Plot("wheel_accel", "Wheel acceleration [rad/s²]"),
         Plot("slip", "Slip λ = (Rω − v_x)/v_x [–]"),
         Plot("mu", "Friction coefficient μ [–]"),
-        Plot("xbs", "XBS dμ/dλ: true vs observers [–]"),
-        Plot("theta", "θ̂ = (ĉ, d̂) vs true"),
+        Plot("xbs", "XBS dμ/dλ: true vs observers [–]", XBS_RANGE),
+        Plot("theta_c", "ĉ vs c (true) [–]", THETA_C_RANGE),
+        Plot("theta_d", "d̂ vs d (true) [–]", THETA_D_RANGE),
         Plot("pressure", "Brake pressure [bar]"),
         Plot("abs_phase", "ABS phase"),
         Plot("wheel_speed", "Wheel angular speed [rad/s]"),
@@ -110,15 +132,19 @@ SERIES: dict[str, Series] = {
     "z1_true_mps2": Series("accel_offset", "z1 (true)", TRUE, truth=True),
     "ax_mps2": Series("accel_offset", "drum v̇_x (true)", TRUE_ALT, truth=True),
     "z1_mps2": Series("accel_offset", "ẑ1 (ECU)", EST),
-    "xbs_switched_adaptive": Series("xbs", "switched adaptive observer", EST),
-    "xbs_augmented_state": Series("xbs", "augmented-state observer", AUG),
+    "xbs_switched_adaptive": Series("xbs", "switched adaptive observer", EST, observer=True),
+    "xbs_augmented_state": Series("xbs", "augmented-state observer", AUG, observer=True),
     # the monitor's oracles: both observers fed the true z1 and pressure rate
-    "switched_adaptive_true_z1": Series("xbs", "switched adaptive on true z1", (130, 200, 255)),
-    "augmented_state_true_z1": Series("xbs", "augmented-state on true z1", (240, 165, 230)),
-    "theta_c": Series("theta", "ĉ", EST),
-    "theta_c_true": Series("theta", "c (true)", (0, 90, 160), truth=True),
-    "theta_d": Series("theta", "d̂", AUG),
-    "theta_d_true": Series("theta", "d (true)", (150, 30, 130), truth=True),
+    "switched_adaptive_true_z1": Series(
+        "xbs", "switched adaptive on true z1", (130, 200, 255), observer=True
+    ),
+    "augmented_state_true_z1": Series(
+        "xbs", "augmented-state on true z1", (240, 165, 230), observer=True
+    ),
+    "theta_c": Series("theta_c", "ĉ (switched adaptive)", EST, observer=True),
+    "theta_c_true": Series("theta_c", "c (true)", TRUE, truth=True),
+    "theta_d": Series("theta_d", "d̂ (switched adaptive)", EST, observer=True),
+    "theta_d_true": Series("theta_d", "d (true)", TRUE, truth=True),
     "pressure_cmd_bar": Series("pressure", "command", CMD),
     "pressure_meas_bar": Series("pressure", "measured (sensor)", MEAS),
     "abs_phase": Series("abs_phase", "ABS phase", CMD, step=True),
@@ -159,7 +185,8 @@ TABS: dict[str, tuple[str, ...]] = {
         "slip",
         "mu",
         "xbs",
-        "theta",
+        "theta_c",
+        "theta_d",
         "pressure",
         "abs_phase",
     ),
@@ -206,14 +233,16 @@ def build_blueprint() -> rrb.Blueprint:
     import rerun.blueprint as rrb
 
     def view(group: str) -> rrb.TimeSeriesView:
+        plot = PLOTS[group]
         return rrb.TimeSeriesView(
             origin=f"/{group}",
-            name=PLOTS[group].title,
+            name=plot.title,
             plot_legend=rrb.PlotLegend(corner="RightTop"),
+            axis_y=None if plot.y_range is None else rrb.ScalarAxis(range=plot.y_range),
         )
 
     tabs = [
-        rrb.Grid(*(view(g) for g in groups), grid_columns=4 if len(groups) > 6 else 3, name=name)
+        rrb.Grid(*(view(g) for g in groups), grid_columns=3, name=name)
         for name, groups in TABS.items()
     ]
     return rrb.Blueprint(

@@ -26,6 +26,8 @@ from hil_bench.messages import (
     SensorFrame,
     Truth,
 )
+from hil_bench.monitor.blueprint import OBSERVERS_VALID
+from hil_bench.monitor.observer_validity import DEFAULT_MIN_SPEED_MPS, observers_valid
 from hil_bench.monitor.outputs import (
     ECU_CSV_COLUMNS,
     TRUTH_CSV_COLUMNS,
@@ -58,6 +60,8 @@ class MonitorSetup:
     ideal_distance: Callable[[float], float | None] = lambda v_onset_mps: None  #: DESIGN §5
     fault_specs: tuple[FaultSpec, ...] = ()  #: the injected faults, scored against ECU flags
     extra_summary: Mapping[str, Any] = field(default_factory=dict)
+    #: the XBS observers' freezing speed (``ecu.xbs_observer.min_speed_mps``), for the display
+    observer_min_speed_mps: float = DEFAULT_MIN_SPEED_MPS
 
 
 class Monitor:
@@ -223,6 +227,15 @@ class Monitor:
             if k != "t_s"
         }
         series["wheel_speed_true_mps"] = self.setup.context.radius_m * truth["omega_radps"]
+        ctx = self.setup.context
+        series[OBSERVERS_VALID] = observers_valid(
+            t,
+            truth["vx_mps"],
+            onset_s=ctx.onset_s,
+            stop_speed_mps=ctx.stop_speed_mps,
+            braking=ctx.braking,
+            min_speed_mps=self.setup.observer_min_speed_mps,
+        )
         self.rerun.log_columns(t, series)
 
 

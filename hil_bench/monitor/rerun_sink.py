@@ -4,12 +4,15 @@ Pure logging, no metrics: the monitor hands over whole arrays (at the end of a f
 batches every 50–100 ms (realtime), and each series goes out as one ``send_columns`` chunk on
 the ``plant_time`` timeline (DESIGN §9: ``rr.log`` ≈ 60 µs per scalar, ``send_columns`` ≈ 0.1 µs
 per point), so a live viewer keeps up with a 1 kHz loop. Where a series goes and how it is
-drawn is in :mod:`hil_bench.monitor.blueprint`.
+drawn is in :mod:`hil_bench.monitor.blueprint`; the viewer and server processes of the live
+modes are in :mod:`hil_bench.monitor.rerun_viewer`; reading a recording back is
+:mod:`hil_bench.monitor.rerun_read`.
 
 Modes (``--rerun``):
 
 - ``off``: nothing is logged and the SDK is not even imported.
-- ``save``: ``out_dir/run.rrd``, complete (with its footer) once :meth:`RerunSink.close` returns.
+- ``save``: ``out_dir/run.rrd`` (``RecordingStream.save``), complete (with its footer) once
+  :meth:`RerunSink.close` returns.
 - ``spawn``: a desktop viewer on ``grpc_port`` (default 9876), reused if one already listens
   there; it outlives the run, as a viewer the user looks at should.
 - ``serve-web``: a Rerun server (gRPC proxy + web-viewer page) started as a child process on
@@ -18,115 +21,35 @@ Modes (``--rerun``):
 - ``connect``: stream to a running viewer or server at ``url``
   (default ``rerun+http://127.0.0.1:9876/proxy``).
 
-Network defaults (DESIGN §8): every server this module starts binds 127.0.0.1 only — the SDK's
-own web-viewer server binds all interfaces, which is why the ``rerun`` binary is used instead —
-and runs with ``CI=1`` so the binary does no analytics (no DNS look-up at start-up).
+Gaps: a sample that is not a value (NaN: "not yet available", or an observer output where
+the observers are not valid, see :data:`~hil_bench.monitor.blueprint.OBSERVERS_VALID`) is not
+drawn, and the line breaks there: the first such sample after a drawn one is logged as an
+empty row (a clear, which the time-series view draws as a break), so a line never bridges
+samples that are missing.
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
-import signal
-import socket
-import subprocess
 import sys
-import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-from urllib.parse import quote, urlsplit
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from hil_bench.monitor import blueprint as bp
+from hil_bench.monitor import rerun_viewer as viewer
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Mapping
+    import subprocess
+    from collections.abc import Mapping
 
 MODES = ("off", "spawn", "save", "serve-web", "connect")
-LOOPBACK = "127.0.0.1"
-DEFAULT_GRPC_PORT = 9876
-DEFAULT_WEB_PORT = 9090
 APPLICATION_ID = "hil-bench"
 RRD_NAME = "run.rrd"
-#: How long to wait for a started viewer or server to listen, and for a final flush.
-START_TIMEOUT_S = 20.0
+#: How long :meth:`RerunSink.close` waits for the final flush.
 FLUSH_TIMEOUT_S = 10.0
-#: How long a spawned desktop viewer must survive after it listens to count as started.
-VIEWER_GRACE_S = 1.0
-
-
-def rerun_executable() -> str:
-    """Path of the ``rerun`` binary shipped in the rerun-sdk wheel (``RERUN_CLI_PATH`` overrides).
-
-    The binary is run directly, not through the ``rerun`` console script, whose Python wrapper
-    would leave the real server running when the wrapper is terminated.
-    """
-    override = os.environ.get("RERUN_CLI_PATH")
-    if override:
-        return override
-    import rerun_cli
-
-    return str(Path(rerun_cli.__file__).parent / "rerun")
-
-
-def rerun_env() -> dict[str, str]:
-    """Environment for a ``rerun`` child process: analytics off (DESIGN §8: ``CI=1``)."""
-    env = dict(os.environ)
-    if not env.get("CI"):
-        env["CI"] = "1"
-    return env
-
-
-def grpc_url(port: int, host: str = LOOPBACK) -> str:
-    return f"rerun+http://{host}:{port}/proxy"
-
-
-def web_viewer_url(web_port: int, grpc: str) -> str:
-    """The page to open: the web viewer, told which gRPC proxy to read (127.0.0.1, not
-    ``localhost``, which a browser started with DESIGN §8's resolver rules cannot resolve)."""
-    return f"http://{LOOPBACK}:{web_port}/?url={quote(grpc, safe='')}"
-
-
-def port_in_use(port: int, host: str = LOOPBACK) -> bool:
-    """True if something accepts TCP connections on ``host:port``."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.settimeout(0.5)
-        return s.connect_ex((host, port)) == 0
-
-
-def _wait_listening(
-    ports: tuple[int, ...], proc: subprocess.Popen[bytes] | None, what: str, hint: str = ""
-) -> None:
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while True:
-        if proc is not None and proc.poll() is not None:
-            raise RuntimeError(f"{what} exited with code {proc.returncode} at start-up{hint}")
-        if all(port_in_use(p) for p in ports):
-            return
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{what} did not listen on {LOOPBACK} ports {ports} in time")
-        time.sleep(0.02)
-
-
-def _parent_death_hook() -> Callable[[], None] | None:
-    """A child-side hook that SIGTERMs the server if the monitor process dies (Linux
-    ``PR_SET_PDEATHSIG``), so a killed monitor does not leave a server holding the next run's
-    ports. ``prctl`` is resolved here, in the parent: the hook itself imports nothing.
-    Linux sends the signal when the *thread* that started the child ends, so create a
-    ``serve-web`` sink in a thread that lives as long as the run (normally the main thread)."""
-    if sys.platform != "linux":
-        return None
-    import ctypes
-
-    prctl = ctypes.CDLL(None, use_errno=True).prctl
-    pr_set_pdeathsig = 1
-
-    def hook() -> None:
-        prctl(pr_set_pdeathsig, int(signal.SIGTERM))
-
-    return hook
 
 
 def _time_ns(t_s: np.ndarray) -> np.ndarray:
@@ -160,9 +83,13 @@ class RerunSink:
         self.grpc_url: str | None = None
         #: The web page to open (serve-web), else None.
         self.viewer_url: str | None = None
-        self._server: subprocess.Popen[bytes] | None = None
+        #: The web-viewer server this sink started (serve-web); ends with :meth:`close`.
+        self._server: viewer.WebViewerServer | None = None
+        #: The desktop viewer this sink started (spawn); the user's, never stopped here.
         self._viewer: subprocess.Popen[bytes] | None = None
         self._styled: set[str] = set()
+        #: entities whose line is open: the last row logged was a value, not a gap
+        self._open: set[str] = set()
         self._last_edge_s: float | None = None
         self._closed = False
         if mode == "off":
@@ -200,83 +127,36 @@ class RerunSink:
             rec.save(self.rrd_path, default_blueprint=blueprint)
             return
         if self.mode == "connect":
-            self.grpc_url = url or grpc_url(DEFAULT_GRPC_PORT)
+            self.grpc_url = url or viewer.grpc_url(viewer.DEFAULT_GRPC_PORT)
             parts = urlsplit(self.grpc_url)
-            host, port = parts.hostname or LOOPBACK, parts.port or DEFAULT_GRPC_PORT
-            if not port_in_use(port, host):
+            host = parts.hostname or viewer.LOOPBACK
+            port = parts.port or viewer.DEFAULT_GRPC_PORT
+            if not viewer.port_in_use(port, host):
                 raise ConnectionError(
                     f"no Rerun viewer or server listens at {self.grpc_url}; start one "
-                    f"(e.g. `rerun --serve-grpc --bind {LOOPBACK}`) or use --rerun save"
+                    f"(e.g. `rerun --serve-grpc --bind {viewer.LOOPBACK}`) or use --rerun save"
                 )
             rec.connect_grpc(self.grpc_url, default_blueprint=blueprint)
             return
-        log = None if out_dir is None else Path(out_dir)
+        log_dir = None if out_dir is None else Path(out_dir)
         if self.mode == "spawn":
-            port = grpc_port or DEFAULT_GRPC_PORT
-            if not port_in_use(port):
-                if sys.platform == "linux" and not (
-                    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-                ):
-                    raise RuntimeError(
-                        "rerun mode 'spawn' opens a desktop viewer, but neither DISPLAY nor "
-                        "WAYLAND_DISPLAY is set: use serve-web, save or connect instead"
-                    )
-                self._server = self._start(
-                    ["--port", str(port), "--bind", LOOPBACK, "--expect-data-soon"],
-                    log / "rerun_viewer.log" if log else None,
-                    detach=True,
-                )
-                hint = " (no usable display?): use serve-web, save or connect"
-                _wait_listening((port,), self._server, "the Rerun viewer", hint)
-                # the viewer listens before it opens its window: give a failing window
-                # (no usable display) the time to end the process, and say so
-                time.sleep(VIEWER_GRACE_S)
-                _wait_listening((port,), self._server, "the Rerun viewer", hint)
-                # from now on the desktop viewer belongs to the user: close() leaves it open
-                self._viewer, self._server = self._server, None
-            self.grpc_url = grpc_url(port)
+            port = grpc_port or viewer.DEFAULT_GRPC_PORT
+            if not viewer.port_in_use(port):
+                log = log_dir / "rerun_viewer.log" if log_dir else None
+                self._viewer = viewer.spawn_desktop_viewer(port, log)
+            self.grpc_url = viewer.grpc_url(port)
             rec.connect_grpc(self.grpc_url, default_blueprint=blueprint)
             return
         # serve-web
-        gport, wport = grpc_port or DEFAULT_GRPC_PORT, web_port or DEFAULT_WEB_PORT
-        for p in (gport, wport):
-            if port_in_use(p):
-                raise RuntimeError(f"port {p} on {LOOPBACK} is in use: choose other grpc/web ports")
-        self._server = self._start(
-            [
-                "--serve-web",
-                "--bind",
-                LOOPBACK,
-                "--port",
-                str(gport),
-                "--web-viewer-port",
-                str(wport),
-            ],
-            log / "rerun_server.log" if log else None,
-            detach=False,
+        self._server = viewer.WebViewerServer(
+            grpc_port or viewer.DEFAULT_GRPC_PORT,
+            web_port or viewer.DEFAULT_WEB_PORT,
+            log_dir / "rerun_server.log" if log_dir else None,
         )
-        _wait_listening((gport, wport), self._server, "the Rerun web-viewer server")
-        self.grpc_url = grpc_url(gport)
-        self.viewer_url = web_viewer_url(wport, self.grpc_url)
+        self.grpc_url = self._server.grpc_url
+        self.viewer_url = self._server.viewer_url
         rec.connect_grpc(self.grpc_url, default_blueprint=blueprint)
         print(f"Rerun web viewer: {self.viewer_url}", file=sys.stderr, flush=True)
-
-    @staticmethod
-    def _start(args: list[str], log: Path | None, *, detach: bool) -> subprocess.Popen[bytes]:
-        out = subprocess.DEVNULL if log is None else open(log, "wb")  # noqa: SIM115
-        try:
-            return subprocess.Popen(
-                [rerun_executable(), *args],
-                env=rerun_env(),
-                stdin=subprocess.DEVNULL,
-                stdout=out,
-                stderr=out,
-                start_new_session=detach,
-                preexec_fn=None if detach else _parent_death_hook(),
-            )
-        finally:
-            if log is not None:
-                out.close()  # type: ignore[union-attr]
 
     # ------------------------------------------------------------------ logging
 
@@ -312,11 +192,32 @@ class RerunSink:
             entity, indexes=[time_column], columns=self._rr.Scalars.columns(scalars=values)
         )
 
+    def _send_with_gaps(self, entity: str, t_ns: np.ndarray, values: np.ndarray) -> None:
+        """Log the finite ``values``; the first non-finite sample after a drawn one becomes an
+        empty row (a clear), which breaks the line. Leading gaps need no row."""
+        finite = np.isfinite(values)
+        before = np.concatenate(([entity in self._open], finite[:-1]))
+        rows = finite | before  # a value, or the first sample of a gap
+        if finite[-1]:
+            self._open.add(entity)
+        else:
+            self._open.discard(entity)
+        if not rows.any():
+            return
+        columns = self._rr.Scalars.columns(scalars=values[finite])
+        self._rec.send_columns(
+            entity,
+            indexes=[self._time(t_ns[rows])],
+            columns=columns.partition(finite[rows].astype(np.int32)),
+        )
+
     def log_columns(self, t_s: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
         """Log samples at plant times ``t_s`` [s] for named series (CSV column names).
 
         Each column has one value per time; non-finite values (NaN: "not yet available") are
-        left out of that series, so plots show gaps rather than spikes.
+        not drawn and break the line. The optional column
+        :data:`~hil_bench.monitor.blueprint.OBSERVERS_VALID` (1 valid, 0 not) is not drawn: the
+        observer series are treated as NaN where it is 0.
         """
         if not self._active():
             return
@@ -325,22 +226,27 @@ class RerunSink:
             raise ValueError(f"t_s must be one-dimensional, got shape {t.shape}")
         if t.size == 0:
             return
-        t_ns = _time_ns(t)
-        shared = self._time(t_ns)  # one time column for every series without gaps
-        for key, column in columns.items():
-            values = np.asarray(column, dtype=np.float64)
+        arrays = {key: np.asarray(column, dtype=np.float64) for key, column in columns.items()}
+        for key, values in arrays.items():
             if values.shape != t.shape:
                 raise ValueError(f"column {key!r} has shape {values.shape}, times {t.shape}")
-            finite = np.isfinite(values)
-            if not finite.any():
-                continue
-            entity = bp.series_entity(key)
+        valid = arrays.pop(bp.OBSERVERS_VALID, None)
+        t_ns = _time_ns(t)
+        shared = self._time(t_ns)  # one time column for every series without gaps
+        for key, values in arrays.items():
             spec = bp.SERIES.get(key)
-            self._style(entity, spec, spec.label if spec else key)
-            if finite.all():
+            if valid is not None and spec is not None and spec.observer:
+                values = np.where(valid > 0, values, np.nan)
+            entity = bp.series_entity(key)
+            if np.isfinite(values).all():
+                self._style(entity, spec, spec.label if spec else key)
                 self._send(entity, shared, values)
-            else:
-                self._send(entity, self._time(t_ns[finite]), values[finite])
+                self._open.add(entity)
+                continue
+            if entity not in self._styled and not np.isfinite(values).any():
+                continue  # nothing drawn yet: no style, no entity
+            self._style(entity, spec, spec.label if spec else key)
+            self._send_with_gaps(entity, t_ns, values)
 
     def log_edges(self, t_s: np.ndarray) -> None:
         """Log encoder edge instants [s] as the interval to the previous edge [µs] at each edge.
@@ -415,15 +321,9 @@ class RerunSink:
             self._stop_server()
 
     def _stop_server(self) -> None:
-        proc, self._server = self._server, None
-        if proc is None or proc.poll() is not None:
-            return
-        proc.terminate()
-        try:
-            proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5.0)
+        server, self._server = self._server, None
+        if server is not None:
+            server.stop()
 
     def __enter__(self) -> RerunSink:
         return self
@@ -434,80 +334,3 @@ class RerunSink:
     def __del__(self) -> None:
         with contextlib.suppress(Exception):
             self._stop_server()
-
-
-@dataclass
-class RrdContents:
-    """What a ``.rrd`` written by :class:`RerunSink` holds, read back with ``rerun.chunk``."""
-
-    #: entity → (plant time [ns] sorted ascending, scalar value per sample)
-    scalars: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
-    #: entity → [(plant time [ns], level, text)] sorted by time
-    texts: dict[str, list[tuple[int, str, str]]] = field(default_factory=dict)
-    #: entity → static component (e.g. ``"SeriesLines:names"``) → its first value
-    styles: dict[str, dict[str, Any]] = field(default_factory=dict)
-    #: blueprint views as (class, display name, origin)
-    views: list[tuple[str, str, str]] = field(default_factory=list)
-    #: display names of the blueprint's named containers (the tabs)
-    containers: list[str] = field(default_factory=list)
-    recording_name: str | None = None
-
-
-def read_rrd(path: Path) -> RrdContents:
-    """Read a recording written by :class:`RerunSink` (for tests and offline checks)."""
-    import pyarrow as pa
-    from rerun.chunk import RrdReader
-
-    def first(column: pa.Array) -> Any:
-        row = column.to_pylist()[0]
-        return row[0] if isinstance(row, list) and row else row
-
-    reader = RrdReader(path)
-    out = RrdContents()
-    parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-    for chunk in reader.stream():
-        rb = chunk.to_record_batch()
-        names = rb.schema.names
-        entity = chunk.entity_path
-        if chunk.is_static:
-            if entity == "/__properties" and "RecordingInfo:name" in names:
-                out.recording_name = first(rb.column("RecordingInfo:name"))
-            else:
-                comps = out.styles.setdefault(entity, {})
-                for n in names:
-                    if not n.startswith("rerun.controls"):
-                        comps[n] = first(rb.column(n))
-            continue
-        if bp.TIMELINE not in names:
-            continue
-        t_ns = np.asarray(rb.column(bp.TIMELINE).cast(pa.int64()).to_numpy(), dtype=np.int64)
-        if "Scalars:scalars" in names:
-            values = rb.column("Scalars:scalars").flatten().to_numpy(zero_copy_only=False)
-            parts.setdefault(entity, []).append((t_ns, np.asarray(values, dtype=np.float64)))
-        if "TextLog:text" in names:
-            texts = [row[0] for row in rb.column("TextLog:text").to_pylist()]
-            levels = [row[0] for row in rb.column("TextLog:level").to_pylist()]
-            rows = zip(t_ns.tolist(), levels, texts, strict=True)
-            out.texts.setdefault(entity, []).extend(rows)
-    for entity, chunks in parts.items():
-        t = np.concatenate([c[0] for c in chunks])
-        v = np.concatenate([c[1] for c in chunks])
-        order = np.argsort(t, kind="stable")
-        out.scalars[entity] = (t[order], v[order])
-    for entity in out.texts:
-        out.texts[entity].sort(key=lambda row: row[0])
-    for store in reader.blueprints():
-        for chunk in reader.stream(store=store):
-            rb = chunk.to_record_batch()
-            names = rb.schema.names
-            if "ViewBlueprint:class_identifier" in names:
-                out.views.append(
-                    (
-                        first(rb.column("ViewBlueprint:class_identifier")),
-                        first(rb.column("ViewBlueprint:display_name")),
-                        first(rb.column("ViewBlueprint:space_origin")),
-                    )
-                )
-            elif "ContainerBlueprint:display_name" in names:
-                out.containers.append(first(rb.column("ContainerBlueprint:display_name")))
-    return out

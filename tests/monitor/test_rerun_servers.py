@@ -19,13 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil_bench.monitor.rerun_sink import (
-    RerunSink,
-    port_in_use,
-    read_rrd,
-    rerun_env,
-    rerun_executable,
-)
+from hil_bench.monitor.rerun_read import read_rrd
+from hil_bench.monitor.rerun_sink import RerunSink
+from hil_bench.monitor.rerun_viewer import port_in_use, rerun_env, rerun_executable
 
 pytestmark = [
     pytest.mark.network,

@@ -195,7 +195,7 @@ def test_plant_watchdog_takes_over_from_a_silenced_ecu(tmp_path, scenarios_dir):
 def test_monitor_process_streams_to_a_rerun_recording(tmp_path, scenarios_dir):
     import csv
 
-    from hil_bench.monitor.rerun_sink import read_rrd
+    from hil_bench.monitor.rerun_read import read_rrd
 
     out = tmp_path / "rr"
     main(["run", str(scenarios_dir / "abs_dry_asphalt.yaml"), "--transport", "zenoh",
