@@ -1,12 +1,15 @@
-"""The web viewer in headless Chromium shows the plots of a live run (DESIGN §8, issue 5).
+"""The web viewer in headless Chromium shows the plots (DESIGN §8, issues 5 and 11).
 
-RerunSink in ``serve-web`` mode streams a short synthetic ABS stop in realtime batches while
-Chromium — started with DESIGN §8's flags, so that nothing but 127.0.0.1 resolves — has the
-viewer page open. Chromium is driven over the DevTools protocol on a pipe
+Two pages, both in Chromium started with DESIGN §8's flags, so that nothing but 127.0.0.1
+resolves: RerunSink in ``serve-web`` mode streaming a short synthetic ABS stop in realtime
+batches while the page is open; and the demo stop's own ``run.rrd`` served from the file by
+``rerun --serve-web`` on loopback. Chromium is driven over the DevTools protocol on a pipe
 (``--remote-debugging-pipe``: NUL-terminated JSON on fds 3 and 4, no websocket client needed);
-``--screenshot`` would fire before the wasm viewer has loaded. After ~15 s the page is captured
-and the series colours of the blueprint must be on screen. Set ``HIL_BENCH_SCREENSHOT=PATH`` to
-keep the picture (docs/results/rerun_web_viewer.png was made that way).
+``--screenshot`` would fire before the wasm viewer has loaded. From 15 s after navigation the
+page is captured every few seconds until the series colours of the blueprint are on screen
+(the software-rendered viewer takes far longer on a loaded machine), and must be by the end.
+Set ``HIL_BENCH_SCREENSHOT=PATH`` (synthetic stop) or ``HIL_BENCH_DEMO_SCREENSHOT=PATH`` (demo
+recording) to keep the picture; docs/results/rerun_web_viewer.png is the demo's.
 """
 
 from __future__ import annotations
@@ -28,18 +31,27 @@ import pytest
 
 from hil_bench.monitor import blueprint as bp
 from hil_bench.monitor.rerun_sink import RerunSink
+from hil_bench.monitor.rerun_viewer import (
+    grpc_url,
+    rerun_env,
+    rerun_executable,
+    wait_listening,
+    web_viewer_url,
+)
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = [
     pytest.mark.network,
-    pytest.mark.timeout(90),
+    pytest.mark.timeout(240),
     pytest.mark.skipif(
         CHROMIUM is None, reason="chromium not installed (Debian: apt-get install chromium)"
     ),
 ]
 
 WIDTH, HEIGHT = 1600, 1000
-CAPTURE_AFTER_S = 15.0  # DESIGN §8: capture 10–20 s after navigation
+CAPTURE_AFTER_S = 15.0  # DESIGN §8: capture 10–20 s after navigation ...
+CAPTURE_UNTIL_S = 150.0  # ... and again until the traces are drawn (a loaded 2-core machine)
+CAPTURE_EVERY_S = 5.0
 
 
 class DevToolsPipe:
@@ -69,12 +81,19 @@ class DevToolsPipe:
         self._buf = b""
         self._id = 0
 
-    def call(self, method: str, params: dict[str, Any] | None = None, **kw: Any) -> Any:
+    def call(
+        self,
+        method: str,
+        params: dict[str, Any] | None = None,
+        *,
+        timeout_s: float = 30.0,
+        **kw: Any,
+    ) -> Any:
         self._id += 1
         msg: dict[str, Any] = {"id": self._id, "method": method, "params": params or {}}
         msg.update(kw)
         os.write(self._cmd_w, json.dumps(msg).encode() + b"\0")
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + timeout_s
         while True:
             while b"\0" in self._buf:
                 raw, self._buf = self._buf.split(b"\0", 1)
@@ -156,15 +175,15 @@ def free_ports(n: int) -> list[int]:
     return ports
 
 
-def test_web_viewer_in_headless_chromium_shows_the_plots(tmp_path):
-    assert CHROMIUM is not None
-    grpc_port, web_port = free_ports(2)
-    t, cols = synthetic_stop()
-    batch = 100  # 100 ms of a 1 kHz run per batch, as the realtime monitor sends it
-    sink = RerunSink("serve-web", grpc_port=grpc_port, web_port=web_port, recording_name="web")
-    browser = None
-    try:
-        sink.log_columns(t[:batch], {k: v[:batch] for k, v in cols.items()})
+#: trace name → (colour, pixels it must cover at least)
+Colours = dict[str, tuple[bp.Rgb, int]]
+
+
+class ViewerPage:
+    """Headless Chromium (DESIGN §8 flags) with one page on ``url``, captured on demand."""
+
+    def __init__(self, url: str, tmp_path: Path) -> None:
+        assert CHROMIUM is not None
         argv = [
             CHROMIUM,
             "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
@@ -180,46 +199,122 @@ def test_web_viewer_in_headless_chromium_shows_the_plots(tmp_path):
             "--remote-debugging-pipe",
             "about:blank",
         ]
-        browser = DevToolsPipe(argv, tmp_path / "chromium.log")
-        target = browser.call("Target.createTarget", {"url": "about:blank"})["targetId"]
-        session = browser.call("Target.attachToTarget", {"targetId": target, "flatten": True})[
-            "sessionId"
-        ]
-        metrics = {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False}
-        browser.call("Emulation.setDeviceMetricsOverride", metrics, sessionId=session)
-        browser.call("Page.navigate", {"url": sink.viewer_url}, sessionId=session)
-        opened = time.monotonic()
+        self.browser = DevToolsPipe(argv, tmp_path / "chromium.log")
+        try:
+            b = self.browser
+            target = b.call("Target.createTarget", {"url": "about:blank"})["targetId"]
+            attach = {"targetId": target, "flatten": True}
+            self.session = b.call("Target.attachToTarget", attach)["sessionId"]
+            metrics = {"width": WIDTH, "height": HEIGHT, "deviceScaleFactor": 1, "mobile": False}
+            b.call("Emulation.setDeviceMetricsOverride", metrics, sessionId=self.session)
+            b.call("Page.navigate", {"url": url}, sessionId=self.session)
+        except BaseException:
+            self.browser.close()
+            raise
+        self.opened = time.monotonic()
+
+    def capture(self) -> bytes:
+        params = {"format": "png"}
+        # a page busy loading a recording (software rendering) can take a minute to answer
+        shot = self.browser.call(
+            "Page.captureScreenshot", params, sessionId=self.session, timeout_s=90.0
+        )
+        return base64.b64decode(shot["data"])
+
+    def capture_when_drawn(self, colours: Colours, keep: str | None) -> bytes:
+        """Capture from CAPTURE_AFTER_S on until every colour covers its number of pixels (or
+        CAPTURE_UNTIL_S); return the last picture, kept at ``keep`` if given."""
+        time.sleep(max(0.0, CAPTURE_AFTER_S - (time.monotonic() - self.opened)))
+        while True:
+            png = self.capture()
+            drawn = all(colour_pixels(png, rgb) > n for rgb, n in colours.values())
+            if drawn or time.monotonic() - self.opened > CAPTURE_UNTIL_S:
+                break
+            time.sleep(CAPTURE_EVERY_S)
+        if keep:
+            Path(keep).parent.mkdir(parents=True, exist_ok=True)
+            Path(keep).write_bytes(png)
+        return png
+
+    def close(self) -> None:
+        self.browser.close()
+
+
+def check_drawn(png: bytes, colours: Colours) -> None:
+    from PIL import Image
+
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert Image.open(io.BytesIO(png)).size == (WIDTH, HEIGHT)
+    for name, (rgb, least) in colours.items():
+        count = colour_pixels(png, rgb)
+        assert count > least, f"{name} trace colour {rgb}: only {count} pixels on the screenshot"
+
+
+def test_web_viewer_in_headless_chromium_shows_the_plots(tmp_path):
+    grpc_port, web_port = free_ports(2)
+    t, cols = synthetic_stop()
+    batch = 100  # 100 ms of a 1 kHz run per batch, as the realtime monitor sends it
+    # the traces of the first tab: raw α̂ (orange), wheel R·ω̂ and the switched observer
+    # (blue), the pressure command (yellow) and the measured pressure (green); the viewer's own
+    # chrome has almost none of these colours
+    colours = {
+        "raw": (bp.RAW, 1000),
+        "estimate": (bp.EST, 1000),
+        "command": (bp.CMD, 1000),
+        "meas": (bp.MEAS, 1000),
+    }
+    sink = RerunSink("serve-web", grpc_port=grpc_port, web_port=web_port, recording_name="web")
+    page = None
+    try:
+        sink.log_columns(t[:batch], {k: v[:batch] for k, v in cols.items()})
+        assert sink.viewer_url is not None
+        page = ViewerPage(sink.viewer_url, tmp_path)
         # the rest of the stop arrives live while the viewer loads and draws
         for i in range(batch, len(t), batch):
             time.sleep(0.1)
             sink.log_columns(t[i : i + batch], {k: v[i : i + batch] for k, v in cols.items()})
             if i == 10 * batch:
                 sink.log_event(float(t[i]), "fault", "missing_edges injected")
-        time.sleep(max(0.0, CAPTURE_AFTER_S - (time.monotonic() - opened)))
-        shot = browser.call("Page.captureScreenshot", {"format": "png"}, sessionId=session)
-        png = base64.b64decode(shot["data"])
+        png = page.capture_when_drawn(colours, os.environ.get("HIL_BENCH_SCREENSHOT"))
     finally:
-        if browser is not None:
-            browser.close()
+        if page is not None:
+            page.close()
         sink.close()
     (tmp_path / "rerun_web_viewer.png").write_bytes(png)
-    keep = os.environ.get("HIL_BENCH_SCREENSHOT")
-    if keep:
-        Path(keep).parent.mkdir(parents=True, exist_ok=True)
-        Path(keep).write_bytes(png)
+    check_drawn(png, colours)
 
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    from PIL import Image
 
-    assert Image.open(io.BytesIO(png)).size == (WIDTH, HEIGHT)
-    # the traces of the first tab are drawn: raw α̂ (orange), wheel R·ω̂ and the switched
-    # observer (blue), the pressure command (yellow) and the measured pressure (green); the
-    # viewer's own chrome has almost none of these colours
-    for name, rgb in [
-        ("raw", bp.RAW),
-        ("estimate", bp.EST),
-        ("command", bp.CMD),
-        ("meas", bp.MEAS),
-    ]:
-        count = colour_pixels(png, rgb)
-        assert count > 1000, f"{name} trace colour {rgb}: only {count} pixels on the screenshot"
+def test_demo_recording_in_the_web_viewer_shows_the_observer_comparison(tmp_path, scenarios_dir):
+    """The demo stop's run.rrd, served from the file: the XBS view draws the switched adaptive
+    observer (blue) against the augmented-state baseline (magenta) — the only magenta on the
+    ABS tab — and the pressures are drawn too."""
+    from hil_bench.cli.main import main
+
+    out = tmp_path / "demo"
+    main(["run", str(scenarios_dir / "abs_dry_asphalt.yaml"), "--out", str(out),
+          "--rerun", "save", "--quiet"])  # fmt: skip
+    grpc_port, web_port = free_ports(2)
+    args = ["--serve-web", "--bind", "127.0.0.1", "--port", str(grpc_port)]
+    args += ["--web-viewer-port", str(web_port), str(out / "run.rrd")]
+    with open(tmp_path / "rerun_server.log", "wb") as log:
+        server = subprocess.Popen(
+            [rerun_executable(), *args], env=rerun_env(), stdout=log, stderr=log
+        )
+    # the baseline's thin line runs mostly under the others: a few hundred pixels (none at all
+    # on a page whose plots are still empty, ~350 of blue there: tabs and legend dots)
+    colours = {
+        "switched adaptive": (bp.EST, 2000),
+        "augmented state": (bp.AUG, 200),
+        "command": (bp.CMD, 1000),
+    }
+    page = None
+    try:
+        wait_listening((grpc_port, web_port), server, "rerun --serve-web")
+        page = ViewerPage(web_viewer_url(web_port, grpc_url(grpc_port)), tmp_path)
+        png = page.capture_when_drawn(colours, os.environ.get("HIL_BENCH_DEMO_SCREENSHOT"))
+    finally:
+        if page is not None:
+            page.close()
+        server.terminate()
+        server.wait(timeout=10)
+    check_drawn(png, colours)
