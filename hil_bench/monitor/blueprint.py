@@ -8,6 +8,11 @@ reads on the viewer's light and dark themes alike), orange = raw time-stamping, 
 compensated estimate / switched adaptive observer, magenta = the augmented-state baseline,
 yellow = command, green = measurement.
 
+A plot may open on a fixed y-range where the physical quantity bounds it (XBS, ĉ, d̂: see the
+constants below), so that an outlier cannot stretch the axis and hide the comparison; series
+marked ``observer`` are not drawn where the observers are not valid (:data:`OBSERVERS_VALID`,
+decided in :mod:`hil_bench.monitor.observer_validity`).
+
 This module is data plus one builder; ``rerun`` is imported only when a blueprint is built or an
 unknown key is escaped, so the table can be read without loading the SDK.
 """
