@@ -21,7 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder to write")
     p.add_argument(
         "--host", action="append", metavar="NAME",
-        help=f"host name or address in every certificate (repeat; default {', '.join(DEFAULT_HOSTS)})",
+        help="host name or address in every certificate (repeat; default "
+        f"{', '.join(DEFAULT_HOSTS)})",
     )  # fmt: skip
     p.add_argument("--days", type=int, default=DEFAULT_DAYS, help="validity in days")
     p.add_argument(
@@ -57,5 +58,8 @@ def run(args: argparse.Namespace) -> int:
         tuple(args.connect or DEFAULT_CONNECT),
         args.key_prefix,
     )
-    print(f"wrote the CA, {len(configs)} certificates and {', '.join(p.name for p in configs.values())} to {args.out}")
+    print(
+        f"wrote the CA, the certificates of {', '.join(configs)} and "
+        f"{', '.join(p.name for p in configs.values())} to {args.out}"
+    )
     return 0

@@ -1,10 +1,11 @@
 """The rig key of the secured frames: generated, stored, found, and made per run.
 
 A key file holds one line, ``hil-bench-secoc-v1 <32 hex digits>`` (16 random bytes from
-:func:`secrets.token_bytes`, AES-128), owner-only (0600). It is never in the repository
-(keep it outside the work tree; ``*.key`` is git-ignored): a node started alone finds it through ``--key-file`` or the
-``HIL_BENCH_KEY_FILE`` environment variable, in that order, and stops with exit code 2 when
-authentication is on and neither names a readable key file.
+:func:`secrets.token_bytes`, AES-128), owner-only (0600), never in the repository (keep it
+outside the work tree): a
+node started alone finds it through ``--key-file`` or the ``HIL_BENCH_KEY_FILE`` environment
+variable, in that order, and stops with exit code 2 when authentication is on and neither
+names a readable key file.
 
 ``hil-bench run`` and ``soak`` start every node themselves, so they make an **ephemeral key
 per run** (:func:`ephemeral_key_file`): a file ``.secoc.key`` (0600) in the run folder, named
@@ -48,9 +49,13 @@ def write_key_file(path: Path, key: bytes | None = None) -> bytes:
     try:
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except FileExistsError:
-        raise InputError(str(path), "", "a path where no file exists yet", "an existing file") from None
+        raise InputError(
+            str(path), "", "a path where no file exists yet", "an existing file"
+        ) from None
     except OSError as exc:
-        raise InputError(str(path), "", "a writable path for the key file", exc.strerror or str(exc)) from None
+        raise InputError(
+            str(path), "", "a writable path for the key file", exc.strerror or str(exc)
+        ) from None
     with os.fdopen(fd, "w") as f:
         os.fchmod(f.fileno(), 0o600)  # whatever the umask
         f.write(f"{KEY_TAG} {key.hex()}\n")
@@ -63,10 +68,18 @@ def read_key_file(path: Path) -> bytes:
         mode = path.stat().st_mode
         text = path.read_text()
     except OSError as exc:
-        raise InputError(str(path), "", "a readable key file (hil-bench keygen --out FILE)", exc.strerror or str(exc)) from None
+        raise InputError(
+            str(path),
+            "",
+            "a readable key file (hil-bench keygen --out FILE)",
+            exc.strerror or str(exc),
+        ) from None
     if mode & (stat.S_IRWXG | stat.S_IRWXO):
         raise InputError(
-            str(path), "", "a key file only its owner can access (chmod 600)", f"mode {stat.S_IMODE(mode):o}"
+            str(path),
+            "",
+            "a key file only its owner can access (chmod 600)",
+            f"mode {stat.S_IMODE(mode):o}",
         )
     parts = text.split()
     if len(parts) != 2 or parts[0] != KEY_TAG:
@@ -76,7 +89,9 @@ def read_key_file(path: Path) -> bytes:
     except ValueError:
         key = b""
     if len(key) != KEY_BYTES:
-        raise InputError(str(path), "", f"{2 * KEY_BYTES} hex digits", f"{len(parts[1])} characters")
+        raise InputError(
+            str(path), "", f"{2 * KEY_BYTES} hex digits", f"{len(parts[1])} characters"
+        )
     return key
 
 

@@ -109,7 +109,10 @@ class SecuredSender:
         mac = self._mac.generate(auth_id, data, fv)
         counter = self._counter[auth_id]
         self._counter[auth_id] = (counter + 1) % COUNTER_MODULO
-        return Frame(crypto_id, encode_crypto_pdu(crypto_id, counter, alive_counter(data), truncated(fv), mac))
+        return Frame(
+            crypto_id,
+            encode_crypto_pdu(crypto_id, counter, alive_counter(data), truncated(fv), mac),
+        )
 
     def secure(self, frames: list[Frame], floor: int = 0) -> list[Frame]:
         """``frames`` with each secured one followed by its cryptographic PDU."""
@@ -227,7 +230,9 @@ class SecuredReceiver:
             self.counts.reject(t_s, _AUTH_NAMES[auth_id], Rejection.UNAUTHORISED)
         return []
 
-    def _verify(self, auth_id: int, data: bytes, fv_bits: int, mac: bytes, t_s: float) -> list[Frame]:
+    def _verify(
+        self, auth_id: int, data: bytes, fv_bits: int, mac: bytes, t_s: float
+    ) -> list[Frame]:
         fresh = self._fresh[auth_id]
         fv, verdict = fresh.candidate(fv_bits, self._reference[auth_id])
         name = _AUTH_NAMES[auth_id]

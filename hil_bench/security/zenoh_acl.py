@@ -120,7 +120,9 @@ def router_config(
     }
 
 
-def node_config(cert_dir: Path, node: str, connect: Sequence[str] = DEFAULT_CONNECT) -> dict[str, Any]:
+def node_config(
+    cert_dir: Path, node: str, connect: Sequence[str] = DEFAULT_CONNECT
+) -> dict[str, Any]:
     """A node's client configuration: the router's endpoints, its own certificate."""
     return {
         "mode": "client",

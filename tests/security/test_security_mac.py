@@ -1,4 +1,4 @@
-"""The truncated AES-128-CMAC against RFC 4493's test vectors, and what a change of any input does."""
+"""The truncated AES-128-CMAC against RFC 4493's test vectors; any changed input bit fails it."""
 
 from __future__ import annotations
 
@@ -23,7 +23,11 @@ RFC4493 = [
 def test_the_mac_is_the_leading_bytes_of_rfc4493_cmac(message: str, cmac: str):
     # split the RFC message into data ID (2 bytes) | payload | freshness value (8 bytes)
     msg = bytes.fromhex(message)
-    data_id, payload, fv = int.from_bytes(msg[:2], "big"), msg[2:-8], int.from_bytes(msg[-8:], "big")
+    data_id, payload, fv = (
+        int.from_bytes(msg[:2], "big"),
+        msg[2:-8],
+        int.from_bytes(msg[-8:], "big"),
+    )
     assert data_to_authenticator(data_id, payload, fv) == msg
     mac = FrameMac(RFC4493_KEY)
     assert mac.generate(data_id, payload, fv) == bytes.fromhex(cmac)[:MAC_BYTES]

@@ -29,7 +29,11 @@ KEY = bytes(range(16))
 
 def _commands(n: int, first_step: int = 0) -> list[Frame]:
     enc = FrameEncoder()
-    return [f for k in range(first_step, first_step + n) for f in enc.encode(BrakeCommand(step=k, pressure_cmd_bar=10.0 + k % 100))]
+    return [
+        f
+        for k in range(first_step, first_step + n)
+        for f in enc.encode(BrakeCommand(step=k, pressure_cmd_bar=10.0 + k % 100))
+    ]
 
 
 def _secure(sender: SecuredSender, frames: list[Frame]) -> list[Frame]:
