@@ -2,10 +2,9 @@
 
 A key file holds one line, ``hil-bench-secoc-v1 <32 hex digits>`` (16 random bytes from
 :func:`secrets.token_bytes`, AES-128), owner-only (0600), never in the repository (keep it
-outside the work tree): a
-node started alone finds it through ``--key-file`` or the ``HIL_BENCH_KEY_FILE`` environment
-variable, in that order, and stops with exit code 2 when authentication is on and neither
-names a readable key file.
+outside the work tree): a node started alone finds it through ``--key-file`` or the
+``HIL_BENCH_KEY_FILE`` environment variable, in that order, and stops with exit code 2 when
+authentication is on and neither names a readable key file.
 
 ``hil-bench run`` and ``soak`` start every node themselves, so they make an **ephemeral key
 per run** (:func:`ephemeral_key_file`): a file ``.secoc.key`` (0600) in the run folder, named

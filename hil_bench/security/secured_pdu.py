@@ -28,6 +28,7 @@ counting why and when. Pure: the caller passes the times; no I/O, no clock.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
@@ -51,6 +52,7 @@ SECURED_FRAMES: Mapping[int, tuple[int, str]] = {
 }
 CRYPTO_IDS: Mapping[int, int] = {crypto: auth for auth, (crypto, _) in SECURED_FRAMES.items()}
 CRYPTO_LENGTH = 8
+_PDU = struct.Struct("<BBH4s")  # crc, counter | link << 4, freshness bits, MAC
 #: Authentic frames of one ID held for their cryptographic PDU: an unpaired one is dropped
 #: (and counted unauthorised) once this many later ones of that ID have arrived.
 MAX_PENDING = 4
@@ -66,14 +68,7 @@ class Rejection(Enum):
 
 def encode_crypto_pdu(crypto_id: int, counter: int, link: int, fv_bits: int, mac: bytes) -> bytes:
     """The 8 bytes of a cryptographic PDU, E2E CRC included."""
-    body = bytes(
-        (
-            (counter & 0x0F) | ((link & 0x0F) << 4),
-            fv_bits & 0xFF,
-            (fv_bits >> 8) & 0xFF,
-        )
-    )
-    data = b"\x00" + body + mac
+    data = _PDU.pack(0, (counter & 0x0F) | ((link & 0x0F) << 4), fv_bits & 0xFFFF, mac)
     return bytes((frame_crc(crypto_id, data),)) + data[1:]
 
 

@@ -70,3 +70,12 @@ def test_changing_any_input_bit_fails_the_check(key, data_id, payload, fv, which
 def test_another_key_gives_another_mac():
     a, b = FrameMac(bytes(16)), FrameMac(bytes(15) + b"\x01")
     assert a.generate(0x80, b"\x00" * 8, 1) != b.generate(0x80, b"\x00" * 8, 1)
+
+
+def test_the_security_bench_measures_every_operation():
+    from hil_bench.bench.security import format_result, run_security_bench
+
+    result = run_security_bench(repeats=1)  # raises if the receiver refused a valid frame
+    for name in ("mac_generate", "mac_verify", "hmac_sha256", "ecu_secure", "plant_verify"):
+        assert result[f"us_{name}"] > 0 and result[f"us_{name}_min"] <= result[f"us_{name}"]
+    assert "per control period" in format_result(result)
