@@ -16,6 +16,7 @@ keep their order), heartbeats ``DATA_HIGH``, estimates and truth ``DATA``.
 from __future__ import annotations
 
 import json
+import os
 import queue
 import re
 import time
@@ -42,6 +43,9 @@ _PRIORITY = {
 }
 _SENSOR_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
+#: Environment variable naming a node's Zenoh configuration file (TLS certificates; written by
+#: ``hil-bench certs``), used when the link's ``config_file`` setting is empty.
+CONFIG_ENV = "HIL_BENCH_ZENOH_CONFIG"
 _KEY_PREFIX = re.compile(r"^[^/*$?#\s]+(/[^/*$?#\s]+)*$")  # no wildcards, no empty chunks
 
 
@@ -51,13 +55,16 @@ def session_config(
     connect: Sequence[str] = (),
     gossip: bool = True,
     extra: Mapping[str, Any] | None = None,
+    config_file: str = "",
 ) -> zenoh.Config:
     """A Zenoh configuration with our defaults: multicast scouting off, explicit endpoints.
 
+    ``config_file`` (JSON5, e.g. a node's from ``hil-bench certs``) is the base: its TLS and
+    access-control sections stay, the mode, endpoints and scouting set here replace its own.
     ``extra`` maps configuration paths to JSON values, applied last (TLS, access control,
     e.g. ``{"transport/link/tls/root_ca_certificate": "ca.pem"}``).
     """
-    conf = zenoh.Config()
+    conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
     conf.insert_json5("listen/endpoints", json.dumps(list(listen) if mode != "client" else []))
     conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
@@ -88,6 +95,7 @@ class ZenohLink(Link):
         "congestion_control": "block",
         "express": False,  # batching halves the cost of a put (docs/links.md); see bench links
         "zenoh": {},  # extra Zenoh config: path -> JSON value
+        "config_file": "",  # base Zenoh config file (TLS); empty: $HIL_BENCH_ZENOH_CONFIG
     }
 
     def _check_config(self) -> None:
@@ -119,8 +127,18 @@ class ZenohLink(Link):
         self._inbox: queue.SimpleQueue[tuple[int, bytes, int]] = queue.SimpleQueue()
         self._publishers: dict[int, zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
+        config_file = cfg["config_file"] or os.environ.get(CONFIG_ENV, "")
+        if config_file and not os.path.isfile(config_file):
+            raise LinkConfigError("config_file", "a Zenoh configuration file", config_file)
         self._session: zenoh.Session | None = zenoh.open(
-            session_config(cfg["mode"], cfg["listen"], cfg["connect"], cfg["gossip"], cfg["zenoh"])
+            session_config(
+                cfg["mode"],
+                cfg["listen"],
+                cfg["connect"],
+                cfg["gossip"],
+                cfg["zenoh"],
+                config_file,
+            )
         )
         congestion = _CONGESTION[cfg["congestion_control"]]
         for name in sorted(self.publish):

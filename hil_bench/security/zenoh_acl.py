@@ -22,13 +22,15 @@ Field names are those of Zenoh 1.10 (``transport/link/tls/{root_ca_certificate,
 listen_certificate, listen_private_key, connect_certificate, connect_private_key,
 enable_mtls, verify_name_on_connect}``, ``access_control/{enabled, default_permission, rules,
 subjects, policies}``); the tests load every file with ``zenoh.Config.from_file`` and open a
-router from it. The files are JSON, which is JSON5.
+router from it. The files are JSON, which is JSON5. A node's link takes its file as the
+``config_file`` setting of the Zenoh link or from ``HIL_BENCH_ZENOH_CONFIG``
+(:mod:`hil_bench.io.zenoh_link`).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -149,10 +151,3 @@ def write_configs(
         paths[name] = out / f"{name}.json5"
         paths[name].write_text(json.dumps(config, indent=2) + "\n")
     return paths
-
-
-def link_extra(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``zenoh`` setting of a :class:`~hil_bench.io.zenoh_link.ZenohLink` (config path ->
-    JSON value) that applies a node configuration's TLS settings to the link's session."""
-    link = config["transport"]["link"]
-    return {"transport/link/tls": link["tls"], "transport/link/protocols": link["protocols"]}

@@ -21,16 +21,15 @@ from hil_bench.io.link import ROLES, open_link
 from hil_bench.messages import BrakeCommand
 from hil_bench.security.certs import SESSIONS, cert_files, common_name, make_certificates
 from hil_bench.security.secured_pdu import SECURED_FRAMES
-from hil_bench.security.zenoh_acl import access_control, link_extra, node_config
+from hil_bench.security.zenoh_acl import access_control
 
 PREFIX = "hil/tudelft"
 
 
 def _link(rig, node: str):
-    config = json.loads(rig.config(node).read_text())
     return open_link(
         "zenoh",
-        {"mode": "client", "connect": [rig.endpoint], "listen": [], "zenoh": link_extra(config)},
+        {"mode": "client", "connect": [rig.endpoint], "config_file": str(rig.config(node))},
         role=node,
     )
 
@@ -174,8 +173,16 @@ def test_truth_reaches_the_monitor_and_never_the_ecu(rig, router, run_actor):
             s.close()
 
 
-def test_the_link_extra_carries_the_nodes_certificate(rig):
-    extra = link_extra(node_config(rig.cert_dir, "ecu"))
-    assert extra["transport/link/tls"]["connect_certificate"] == str(
-        cert_files(rig.cert_dir, "ecu").cert
-    )
+def test_a_node_takes_its_configuration_from_the_environment(rig, router, monkeypatch):
+    from hil_bench.io.zenoh_link import CONFIG_ENV
+
+    client = {"mode": "client", "connect": [rig.endpoint]}
+    with _link(rig, "plant") as plant:
+        monkeypatch.setenv(CONFIG_ENV, str(rig.config("ecu")))
+        with open_link("zenoh", client, role="ecu") as ecu:
+            time.sleep(0.5)
+            ecu.send(BrakeCommand(step=2, pressure_cmd_bar=4.0))
+            assert _drain(plant, 1.0) == [BrakeCommand(step=2, pressure_cmd_bar=4.0)]
+        monkeypatch.setenv(CONFIG_ENV, str(rig.cert_dir / "none.json5"))
+        with pytest.raises(InputError, match=r"none\.json5"):
+            open_link("zenoh", client, role="ecu")
