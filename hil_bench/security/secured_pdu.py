@@ -58,6 +58,22 @@ _PDU = struct.Struct("<BBH4s")  # crc, counter | link << 4, freshness bits, MAC
 MAX_PENDING = 4
 
 
+#: Heartbeats per control step the ECU's heartbeat counter leaves room for (2^10).
+HEARTBEAT_SHIFT = 10
+
+
+def freshness_floor(auth_id: int, step: int) -> int:
+    """The counter floor of a secured frame sent after control step ``step`` (-1: none yet).
+
+    Both counters follow the control step, so an ECU restarted in the middle of a stop
+    resumes above every value it sent before without remembering any: a command's counter
+    is the period it answers plus one; a heartbeat's is ``(step + 1) << HEARTBEAT_SHIFT``
+    (then one more per heartbeat, up to 1024 per step before it runs ahead of the step).
+    The plant passes the same function of its own step as the receiver's reference.
+    """
+    return step + 1 if auth_id == 0x080 else (step + 1) << HEARTBEAT_SHIFT
+
+
 class Rejection(Enum):
     """Why the receiver dropped a secured frame (the keys of ``summary.json.security``)."""
 
@@ -164,11 +180,17 @@ class SecuredReceiver:
     ``push(frame, t_s)`` returns the frames to hand on: unsecured ones at once, a secured
     authentic frame once its cryptographic PDU verified; cryptographic PDUs never. Rejected
     frames are counted in ``counts`` with ``t_s`` — to the caller they are simply missing.
+    ``windows`` maps an authentic frame ID to its acceptance window (default DEFAULT_WINDOW),
+    for a frame type whose counter may jump further ahead of the reference.
     """
 
-    def __init__(self, key: bytes, stop: int = 0, window: int = DEFAULT_WINDOW) -> None:
+    def __init__(self, key: bytes, stop: int = 0, windows: Mapping[int, int] | None = None) -> None:
+        windows = windows or {}
         self._mac = FrameMac(key)
-        self._fresh = {auth: FreshnessVerifier(stop, window) for auth in SECURED_FRAMES}
+        self._fresh = {
+            auth: FreshnessVerifier(stop, windows.get(auth, DEFAULT_WINDOW))
+            for auth in SECURED_FRAMES
+        }
         self._auth: dict[int, dict[int, bytes]] = {auth: {} for auth in SECURED_FRAMES}
         self._crypto: dict[int, dict[int, bytes]] = {auth: {} for auth in SECURED_FRAMES}
         self._order: dict[int, list[int]] = {auth: [] for auth in SECURED_FRAMES}

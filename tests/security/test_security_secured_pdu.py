@@ -21,6 +21,7 @@ from hil_bench.security.secured_pdu import (
     SecuredReceiver,
     SecuredSender,
     decode_crypto_pdu,
+    freshness_floor,
 )
 
 SECOC_DBC = Path(__file__).resolve().parents[2] / "hil_bench" / "security" / "secoc.dbc"
@@ -152,3 +153,45 @@ def test_decode_refuses_a_wrong_length_or_crc():
     assert decode_crypto_pdu(crypto.frame_id, crypto.data) is not None
     assert decode_crypto_pdu(crypto.frame_id, crypto.data[:7]) is None
     assert decode_crypto_pdu(crypto.frame_id + 1, crypto.data) is None
+
+
+def test_each_secured_frame_has_its_own_window():
+    enc = FrameEncoder()
+    beat = enc.encode(Heartbeat(node="ecu", state=2, step=0))
+    sender = SecuredSender(KEY)
+    first = sender.secure(beat, floor=1_000)
+    later = sender.secure(beat, floor=21_000)  # 20,000 counts ahead
+    narrow, wide = SecuredReceiver(KEY), SecuredReceiver(KEY, windows={0x181: 30_000})
+    for rx in (narrow, wide):
+        _deliver(rx, first)
+    assert _deliver(narrow, later) == [] and narrow.counts.rejected[Rejection.FRESHNESS] == 1
+    assert _deliver(wide, later) == beat
+
+
+def test_heartbeats_and_commands_survive_a_long_start_and_an_ecu_restart():
+    # 1500 start-up heartbeats before the first step (30 s at 20 ms), then a command and a
+    # heartbeat per step; at step 300 the ECU process restarts (a new sender, no memory)
+    enc = FrameEncoder()
+    rx = SecuredReceiver(KEY)
+    sender = SecuredSender(KEY)
+    released = []
+
+    def period(k: int, sender: SecuredSender, last: int) -> None:
+        for auth_id in (0x080, 0x181):
+            rx.expect(auth_id, freshness_floor(auth_id, k - 1))  # the plant's reference
+        beat = enc.encode(Heartbeat(node="ecu", state=2, step=max(last, 0)))
+        released.extend(_deliver(rx, sender.secure(beat, floor=freshness_floor(0x181, last))))
+        command = enc.encode(BrakeCommand(step=k, pressure_cmd_bar=1.0))
+        released.extend(_deliver(rx, sender.secure(command, floor=freshness_floor(0x080, k))))
+
+    for _ in range(1500):
+        beat = enc.encode(Heartbeat(node="ecu", state=1, step=0))
+        rx.expect(0x181, freshness_floor(0x181, -1))
+        released.extend(_deliver(rx, sender.secure(beat, floor=freshness_floor(0x181, -1))))
+    for k in range(300):
+        period(k, sender, k - 1)
+    restarted = SecuredSender(KEY)
+    for k in range(300 + 700, 300 + 800):  # 700 periods without an ECU
+        period(k, restarted, k - 1)
+    assert len(released) == 1500 + 2 * 300 + 2 * 100
+    assert sum(rx.counts.rejected.values()) == 0
