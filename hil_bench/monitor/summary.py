@@ -10,6 +10,7 @@ import numpy as np
 
 from hil_bench.monitor.checks import evaluate_checks
 from hil_bench.monitor.metrics import rmse, stop_metrics
+from hil_bench.security.report import unauthenticated_summary
 
 #: Estimation errors are taken after this warm-up (the time-stamping window and the
 #: compensation's adaptation need a few revolutions; the observers need excitation).
@@ -34,6 +35,7 @@ class RunContext:
     timing: Mapping[str, Any] = field(default_factory=dict)
     transport_stats: Mapping[str, Any] = field(default_factory=dict)
     faults: Sequence[Mapping[str, Any]] = ()
+    security: Mapping[str, Any] | None = None  #: the plant's SecOC report (docs/security.md)
 
 
 def _null_timing() -> dict[str, Any]:
@@ -119,6 +121,7 @@ def build_summary(
         "timing": _null_timing() | dict(ctx.timing),
         "transport": {"kind": ctx.transport} | _null_transport() | dict(ctx.transport_stats),
         "faults": [dict(f) for f in ctx.faults],
+        "security": dict(ctx.security) if ctx.security else unauthenticated_summary(),
         "checks": [],
         "steps": len(t),
     }

@@ -30,9 +30,6 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any
 
 from hil_bench.io.e2e import COUNTER_MODULO, frame_crc
 from hil_bench.io.frame import Frame
@@ -44,6 +41,7 @@ from hil_bench.security.freshness import (
     truncated,
 )
 from hil_bench.security.mac import MAC_BYTES, FrameMac
+from hil_bench.security.report import Rejection, SecurityCounts
 
 #: Authentic frame ID -> its cryptographic PDU's ID and name (as in secoc.dbc).
 SECURED_FRAMES: Mapping[int, tuple[int, str]] = {
@@ -72,14 +70,6 @@ def freshness_floor(auth_id: int, step: int) -> int:
     The plant passes the same function of its own step as the receiver's reference.
     """
     return step + 1 if auth_id == 0x080 else (step + 1) << HEARTBEAT_SHIFT
-
-
-class Rejection(Enum):
-    """Why the receiver dropped a secured frame (the keys of ``summary.json.security``)."""
-
-    MAC = "mac"  #: the MAC does not verify (forged, bit-flipped, wrong key, other stop)
-    FRESHNESS = "freshness"  #: a repeated or old freshness value (replay), or beyond window
-    UNAUTHORISED = "unauthorised"  #: an authentic frame that never got a cryptographic PDU
 
 
 def encode_crypto_pdu(crypto_id: int, counter: int, link: int, fv_bits: int, mac: bytes) -> bytes:
@@ -133,42 +123,6 @@ class SecuredSender:
             if frame.frame_id in SECURED_FRAMES:
                 out.append(self.protect(frame, floor))
         return out
-
-
-@dataclass
-class RejectedAttempt:
-    """One rejected frame: when (the receiver's time), which frame, why."""
-
-    t_s: float
-    frame: str
-    reason: Rejection
-
-
-@dataclass
-class SecurityCounts:
-    """What a receiver rejected; ``as_summary`` gives ``summary.json.security``."""
-
-    rejected: dict[Rejection, int] = field(default_factory=lambda: dict.fromkeys(Rejection, 0))
-    accepted: int = 0
-    corrupt: int = 0  #: cryptographic PDUs whose E2E CRC failed (the link's business)
-    attempts: list[RejectedAttempt] = field(default_factory=list)
-    max_attempts: int = 1000  #: the first ones are kept with their time
-
-    def reject(self, t_s: float, frame: str, reason: Rejection) -> None:
-        self.rejected[reason] += 1
-        if len(self.attempts) < self.max_attempts:
-            self.attempts.append(RejectedAttempt(t_s, frame, reason))
-
-    @property
-    def first_rejected_s(self) -> float | None:
-        return self.attempts[0].t_s if self.attempts else None
-
-    def as_summary(self, authenticated: bool = True) -> dict[str, Any]:
-        return {
-            "commands_authenticated": authenticated,
-            "rejected": {r.value: n for r, n in self.rejected.items()},
-            "first_rejected_s": self.first_rejected_s,
-        }
 
 
 _AUTH_NAMES = {0x080: "BrakeCommand", 0x181: "HeartbeatEcu"}

@@ -20,7 +20,8 @@ import pytest
 from hil_bench.io.frame import Frame
 from hil_bench.io.ports import free_port
 from hil_bench.security.keys import KEY_ENV, read_key_file, write_key_file
-from hil_bench.security.secured_pdu import Rejection, SecuredReceiver
+from hil_bench.security.report import Rejection
+from hil_bench.security.secured_pdu import SecuredReceiver
 
 pytestmark = pytest.mark.multicast
 

@@ -14,10 +14,10 @@ from hil_bench.io.heartbeat import Heartbeat
 from hil_bench.messages import BrakeCommand
 from hil_bench.security.freshness import truncated
 from hil_bench.security.mac import FrameMac
+from hil_bench.security.report import Rejection
 from hil_bench.security.secured_pdu import (
     CRYPTO_IDS,
     SECURED_FRAMES,
-    Rejection,
     SecuredReceiver,
     SecuredSender,
     decode_crypto_pdu,
