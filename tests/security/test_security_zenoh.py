@@ -118,6 +118,8 @@ def test_the_nodes_talk_through_the_tls_router(rig, router):
 def test_a_client_without_a_certificate_is_refused_at_connect(rig, router, run_actor):
     ca = str(cert_files(rig.cert_dir, "ca").cert)
     assert run_actor("rogue", rig.endpoint, ca) == "refused"
+    own = cert_files(rig.cert_dir, "monitor")  # the same client with the rig's certificate
+    assert run_actor("rogue", rig.endpoint, ca, str(own.cert), str(own.key)) == "connected"
 
 
 def test_a_client_with_a_certificate_of_another_ca_is_refused(rig, router, run_actor, tmp_path):
@@ -186,3 +188,11 @@ def test_a_node_takes_its_configuration_from_the_environment(rig, router, monkey
         monkeypatch.setenv(CONFIG_ENV, str(rig.cert_dir / "none.json5"))
         with pytest.raises(InputError, match=r"none\.json5"):
             open_link("zenoh", client, role="ecu")
+
+
+def test_certs_wants_tls_endpoints(tmp_path, capsys):
+    from hil_bench.cli.main import main
+
+    assert main(["certs", "--out", str(tmp_path), "--listen", "tcp/0.0.0.0:7447"]) == 2
+    assert "a TLS endpoint" in capsys.readouterr().err
+    assert not (tmp_path / "ca.pem").exists()

@@ -33,6 +33,7 @@ def _rogue(endpoint: str, ca: str, cert: str | None, key: str | None) -> None:
     if cert and key:
         conf.insert_json5("transport/link/tls/connect_certificate", json.dumps(cert))
         conf.insert_json5("transport/link/tls/connect_private_key", json.dumps(key))
+        conf.insert_json5("transport/link/tls/enable_mtls", "true")
     try:
         session = zenoh.open(conf)
     except zenoh.ZError:
