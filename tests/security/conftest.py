@@ -74,6 +74,12 @@ def _run_actor(*args: str, timeout_s: float = 30.0) -> str:
 
 
 @pytest.fixture
+def start_actor():
+    """Start an actor process (stdin, stdout, stderr piped); the test ends it."""
+    return actor
+
+
+@pytest.fixture
 def run_actor():
     """Run an actor process to its end; returns its last stdout line."""
     return _run_actor

@@ -6,11 +6,14 @@ of ``zenohd``); prints ``ready`` and runs until stdin closes.
 presents CERT/KEY if given (none, or one of another CA); prints ``refused`` or ``connected``.
 ``python zenoh_actor.py put CONFIG KEY HEX N``: a client from a node configuration (a valid
 certificate) that puts the payload HEX on KEY N times; prints ``sent N``.
+``python zenoh_actor.py flood CONFIG KEY HEX``: the same, a put every millisecond until stdin
+closes; prints ``sent N``.
 """
 
 from __future__ import annotations
 
 import json
+import select
 import sys
 import time
 
@@ -56,6 +59,19 @@ def _put(config: str, key: str, payload_hex: str, n: int) -> None:
     session.close()
 
 
+def _flood(config: str, key: str, payload_hex: str) -> None:
+    session = zenoh.open(zenoh.Config.from_file(config))
+    publisher = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.DROP)
+    payload, n = bytes.fromhex(payload_hex), 0
+    print("flooding", flush=True)
+    while not select.select([sys.stdin], [], [], 0.001)[0]:
+        publisher.put(payload)
+        n += 1
+    print(f"sent {n}", flush=True)
+    publisher.undeclare()
+    session.close()
+
+
 if __name__ == "__main__":
     what, *args = sys.argv[1:]
     if what == "router":
@@ -64,5 +80,7 @@ if __name__ == "__main__":
         _rogue(args[0], args[1], *(args[2:4] if len(args) >= 4 else (None, None)))
     elif what == "put":
         _put(args[0], args[1], args[2], int(args[3]))
+    elif what == "flood":
+        _flood(args[0], args[1], args[2])
     else:
         raise SystemExit(f"unknown actor {what}")
