@@ -42,6 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil_bench.cli._paths import check_output_folder
     from hil_bench.errors import InputError
     from hil_bench.security.certs import DEFAULT_HOSTS, make_certificates
     from hil_bench.security.zenoh_acl import DEFAULT_CONNECT, DEFAULT_LISTEN, write_configs
@@ -50,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
         for endpoint in endpoints or ():
             if not endpoint.startswith("tls/"):
                 raise InputError(option, "", "a TLS endpoint tls/HOST:PORT", endpoint)
+    check_output_folder(args.out, what="a folder for the certificates")
     make_certificates(args.out, tuple(args.host or DEFAULT_HOSTS), args.days)
     configs = write_configs(
         args.out,

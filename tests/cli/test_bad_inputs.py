@@ -225,6 +225,7 @@ def a_file(tmp_path: Path) -> Path:
         ["soak", "--duration", "1", "--transport", "zenoh"],
         ["replay", str(REPO / "README.md"), "--scenario", str(ABS)],
         ["sweep", str(ABS), "--grid", "rig.drum.initial_speed_mps=20,25"],
+        ["certs"],
     ],
     ids=lambda c: c[0],
 )
@@ -235,7 +236,8 @@ def test_out_naming_a_file_exits_2(
     out = a_file / "run" if below else a_file
     assert main([*command, "--out", str(out)]) == 2
     message = _one_line(capsys.readouterr().err, command[0])
-    assert "--out: expected a folder for the run (existing or new), found" in message
+    assert "--out: expected a folder for the " in message
+    assert "(existing or new), found" in message
     assert a_file.read_text() == "not a folder\n"
 
 
