@@ -36,9 +36,9 @@ def check_construction(scenario: Scenario, file: str) -> None:
     for key, build in run_parts(scenario).items():
         try:
             build()
-        except InputError:
-            raise
-        except Exception as exc:  # any failure of a part's constructor is bad input
+        except (InputError, ImportError, MemoryError):
+            raise  # already reported, or the installation / the machine, not the scenario
+        except Exception as exc:  # any other failure of a part's constructor is bad input
             found = _one_line(exc)
             match = _KEY_PREFIX.match(found)
             path = key
