@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_bench.runner.soak import SOAK_SCENARIOS, run_soak, soak_checks
 
     check_output_folder(args.out)
-    if not args.duration > 0:
+    if not (args.duration > 0 and args.duration < float("inf")):
         raise InputError("--duration", "", "a positive number of seconds", str(args.duration))
     missing = [n for n in SOAK_SCENARIOS if not (args.scenarios / n).is_file()]
     if missing:

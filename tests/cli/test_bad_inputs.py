@@ -345,3 +345,14 @@ def test_a_bad_session_plan_exits_2(
     assert main(["ecu", str(ABS), "--transport", "zenoh", "--plan", str(plan)]) == 2
     message = _one_line(capsys.readouterr().err, "ecu")
     assert "--plan: expected a session plan written by hil-bench soak, found" in message
+
+
+@pytest.mark.parametrize("duration", ["inf", "nan", "-1.0", "0.0"])
+def test_soak_duration_must_be_a_finite_positive_time(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], duration: str
+) -> None:
+    out = tmp_path / "soak"
+    assert main(["soak", "--duration", duration, "--transport", "zenoh", "--out", str(out)]) == 2
+    message = _one_line(capsys.readouterr().err, "soak")
+    assert message.endswith(f"--duration: expected a positive number of seconds, found {duration}")
+    assert not out.exists()
