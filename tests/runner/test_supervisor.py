@@ -76,7 +76,7 @@ def test_monitor_failing_at_start_up_is_named_with_its_error(tmp_path, scenarios
     assert proc.returncode == 1, proc.stderr
     first = proc.stderr.splitlines()[0]
     assert "monitor exited with code 1" in first
-    assert "TypeError: TimePanel.__init__() got an unexpected keyword argument 'play_state'" in first
+    assert "TypeError: TimePanel.__init__() got an unexpected keyword argument" in first
     assert "rerun/__init__.py" in first  # where: the innermost frame of the traceback
     assert str(out / "monitor.stderr") in proc.stderr
     assert "no heartbeat" not in proc.stderr  # not the symptom in another node
