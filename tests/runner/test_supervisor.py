@@ -24,14 +24,14 @@ pytestmark = pytest.mark.network
 #: Far below the 30 s heartbeat wait that used to surface such failures, far above 1 s.
 PROMPT_S = 15.0
 
-BROKEN_RERUN = '''
+BROKEN_RERUN = """
 class _TimePanel:
     def __init__(self, **kwargs):
         if "play_state" in kwargs:
             raise TypeError("TimePanel.__init__() got an unexpected keyword argument 'play_state'")
 
 _TimePanel(play_state="following")
-'''
+"""
 
 
 def _run_cmd(scenario: Path, out: Path, *extra: str) -> list[str]:
