@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 
-HELP = "run a benchmark and print its numbers: plant | wheel-speed | abs | links | faults | all"
+HELP = (
+    "run a benchmark and print its numbers: plant | ecu | wheel-speed | abs | links | faults | all"
+)
 
-BENCHES = ("plant", "wheel-speed", "abs", "links", "faults")
+BENCHES = ("plant", "ecu", "wheel-speed", "abs", "links", "faults")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -22,6 +24,12 @@ def _run_one(name: str, args: argparse.Namespace) -> tuple[object, str]:
 
         result = run_plant_bench(args.repeats)
         return result, format_result(result)
+    if name == "ecu":
+        from hil_bench.bench.ecu import format_result as format_ecu
+        from hil_bench.bench.ecu import run_ecu_bench
+
+        result = run_ecu_bench(args.repeats)
+        return result, format_ecu(result)
     if name == "wheel-speed":
         from hil_bench.bench.wheel_speed import format_table, run_wheel_speed_bench
 

@@ -1,0 +1,54 @@
+"""The ECU benchmark (hil_bench/bench/ecu.py): its recording is the inproc chain's run, its
+replay reproduces the recorded commands (and notices when they differ), and its report has
+every part. No timing is asserted (timing is the bench's output, not a test's)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import pytest
+
+from hil_bench.bench import ecu as bench
+from hil_bench.runner.run import run_scenario
+from hil_bench.scenario.load import load_scenario
+
+SHORT = ["duration_s=0.4"]  # 0.2 s before and after the brake onset
+
+
+def test_recording_is_the_inproc_run(tmp_path):
+    rec = bench.record(bench.SCENARIO, SHORT)
+    run_scenario(load_scenario(bench.SCENARIO, SHORT), tmp_path, show_progress=False)
+    with open(tmp_path / "ecu.csv") as f:
+        commands = [float(row["pressure_cmd_bar"]) for row in csv.DictReader(f)]
+    assert len(rec.periods) == len(commands) == 400
+    assert [p.command_bar for p in rec.periods] == commands
+    assert max(commands) > 10.0  # the brake was applied: the replay covers regulation
+    assert len(rec.plant_step_ns) == len(rec.periods)
+
+
+def test_replay_reproduces_and_detects_a_difference():
+    rec = bench.record(bench.SCENARIO, SHORT)
+    assert len(bench._replay_clean(rec)) == len(rec.periods)
+    totals, parts, calls = bench._replay_timed(rec)
+    assert len(parts) == len(bench.PARTS) and all(len(p) == len(totals) for p in parts)
+    # every wrapped part runs each period (the wheel speed twice: edges in, estimate out)
+    assert calls == len(rec.periods) * sum(len(m) for _, _, m in bench.PARTS)
+    assert all(total >= sum(p[k] for p in parts) for k, total in enumerate(totals))
+    k = 300
+    bad = dataclasses.replace(rec.periods[k], command_bar=rec.periods[k].command_bar + 0.01)
+    tampered = dataclasses.replace(rec, periods=(*rec.periods[:k], bad, *rec.periods[k + 1 :]))
+    with pytest.raises(RuntimeError, match="period 300"):
+        bench._replay_clean(tampered)
+
+
+def test_report_names_every_part():
+    result = bench.run_ecu_bench(1, bench.SCENARIO, SHORT)
+    us = result["us_per_period"]
+    expected = {name for name, _, _ in bench.PARTS} | {"glue", "total", "total_timed"}
+    assert expected | {"plant_step"} == set(us)
+    assert all(s["p50"] <= s["p99"] for s in us.values())
+    text = bench.format_result(result)
+    assert all(name in text for name in us)
+    with pytest.raises(ValueError):
+        bench.run_ecu_bench(0)
