@@ -25,7 +25,7 @@ from hil_bench.estimators.drum_speed import DrumSpeedFilter
 from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveObserver
 from hil_bench.estimators.wheel_speed import WheelSpeedEstimator
 from hil_bench.estimators.xbs_model import PressureRateFilter
-from hil_bench.faults.flags import FaultFlag
+from hil_bench.faults.flags import FLAG_BITS
 from hil_bench.messages import (
     COMMAND_RESOLUTION_BAR,
     TIMER_BITS,
@@ -197,10 +197,12 @@ class Ecu:
             theta_d=sa.theta_d,
             pressure_cmd_bar=cmd_bar,
             abs_phase=phase,
-            fault_flags=int(diagnosis.flags) | (FaultFlag.EDGE_GAP if wheel.edge_fault else 0),
+            fault_flags=diagnosis.flag_bits | (_EDGE_GAP if wheel.edge_fault else 0),
         )
         return command, estimates
 
+
+_EDGE_GAP = FLAG_BITS.EDGE_GAP
 
 #: abs_phase while the ECU overrides the controller with its safe pressure.
 PHASE_FALLBACK = 9

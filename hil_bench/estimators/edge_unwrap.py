@@ -25,9 +25,14 @@ time by the tolerance within one pitch (``check_min_speed_radps``); below it the
 trusted. Counter steps d ≤ 0 (duplicate or direction glitch) and timer steps backwards are
 dropped and reported.
 
-References: the wrap arithmetic is the usual modular difference of free-running hardware
-counters; the plausibility test follows common ABS wheel-speed practice (period ratio against
-the previous period).
+How a raw edge follows the previous one (:func:`classify_step`: forward, reordered, duplicate,
+backwards, no step) is decided here once, for the sequencer and for the ECU's encoder
+diagnostics alike; the wrap arithmetic is :mod:`hil_bench.clock`'s. The sequencer's ratio test
+serves the index lock only; whether an interval is physically plausible (and which fault flag
+it raises) is the diagnostics' (``hil_bench.ecu.diagnostics.encoder``).
+
+References: the plausibility test follows common ABS wheel-speed practice (period ratio
+against the previous period).
 """
 
 from __future__ import annotations
@@ -35,10 +40,32 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hil_bench.clock import EDGE_COUNT_MODULUS, TIMER_MODULUS, signed_diff
 from hil_bench.messages import EDGE_COUNT_BITS, TIMER_BITS, EncoderEdge
 
 #: Largest pitch multiple the timing check resolves; longer gaps trust the counter.
 _MAX_CHECKED_PITCHES = 16
+
+# How a raw edge follows the previous raw edge (plain ints: this runs per edge).
+FORWARD = 0  #: timer and counter both stepped forward: an edge to judge
+REORDERED = 1  #: the timer stepped back: delivered out of order (older than the last edge)
+DUPLICATE = 2  #: neither timer nor counter moved: the same edge again
+BACKWARDS = 3  #: the counter stepped back: a direction glitch
+NO_STEP = 4  #: an edge without a count step, or counts without time
+
+
+def classify_step(dt_ticks: int, dc: int) -> int:
+    """Classify a raw edge by its signed timer step ``dt_ticks`` and counter step ``dc``
+    (both from :func:`hil_bench.clock.signed_diff`) against the previous raw edge."""
+    if dt_ticks < 0:
+        return REORDERED
+    if dt_ticks == 0 and dc == 0:
+        return DUPLICATE
+    if dc < 0:
+        return BACKWARDS
+    if dc == 0 or dt_ticks == 0:
+        return NO_STEP
+    return FORWARD
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,8 +105,6 @@ class EdgeSequencer:
         # The check runs when the expected pitch time is at most this many ticks.
         self._check_max_ticks = self._pitch_rad / check_min_speed_radps / timer_tick_s
         self._max_gap_ticks = max_gap_s / timer_tick_s
-        self._count_mod = 1 << EDGE_COUNT_BITS
-        self._timer_mod = 1 << TIMER_BITS
         self.reset()
 
     def reset(self) -> None:
@@ -117,18 +142,16 @@ class EdgeSequencer:
     def push(self, edge: EncoderEdge) -> EdgeCheck:
         """Process one raw edge (edges must be pushed in capture order)."""
         check = EdgeCheck(accepted=[])
-        raw_t = edge.t_ticks % self._timer_mod
-        count = edge.count % self._count_mod
+        raw_t = edge.t_ticks % TIMER_MODULUS
+        count = edge.count % EDGE_COUNT_MODULUS
         if self._last_raw_ticks is None:
             self._last_raw_ticks, self._ticks, self._last_count = raw_t, raw_t, count
             self._index = count  # tooth index = raw count until the counter first wraps
             self._restart(check, raw_t, 0)
             return check
-        step_t = (raw_t - self._last_raw_ticks) % self._timer_mod
-        d = (count - self._last_count) % self._count_mod
-        if d >= self._count_mod // 2:
-            d -= self._count_mod
-        if step_t == 0 or step_t >= self._timer_mod // 2 or d <= 0:
+        step_t = signed_diff(raw_t, self._last_raw_ticks, TIMER_BITS)
+        d = signed_diff(count, self._last_count, EDGE_COUNT_BITS)
+        if classify_step(step_t, d) != FORWARD:
             # Timer not advancing, or the counter stands still / runs backwards: drop it.
             check.fault = True
             if d < 0:

@@ -32,16 +32,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
+from hil_bench.clock import TIMER_MODULUS
 from hil_bench.estimators.edge_unwrap import EdgeSequencer
 from hil_bench.estimators.encoder_compensation import EncoderCompensator
 from hil_bench.estimators.notch import TrackingNotch
 from hil_bench.estimators.timestamping import FitMode, PolyFit, TimeStampingFit
 from hil_bench.estimators.tooth_table import ToothTable
-from hil_bench.messages import TIMER_BITS, EncoderEdge
+from hil_bench.messages import EncoderEdge
 
 METHODS = ("compensated", "raw", "notch", "tooth_table")
 EDGE_MODES = ("rising", "both")
-_TIMER_MOD = 1 << TIMER_BITS
+_TIMER_MOD = TIMER_MODULUS
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from enum import IntFlag
+from types import SimpleNamespace
 
 
 class FaultFlag(IntFlag):
@@ -33,6 +34,9 @@ class FaultFlag(IntFlag):
     ENCODER = EDGE_GAP | EXTRA_EDGE | EDGE_JITTER | ENCODER_DROPOUT | DIRECTION_GLITCH
     LINK = LINK_LOSS | LINK_CORRUPT | LINK_DUPLICATE | LINK_REORDER | LINK_DELAY
 
+
+#: the flag bits as plain ints, for per-period code (IntFlag arithmetic costs ~1 µs an operation)
+FLAG_BITS = SimpleNamespace(**{name: int(flag) for name, flag in FaultFlag.__members__.items()})
 
 _F = FaultFlag
 _SENSOR_FLAGS = {

@@ -20,7 +20,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-from hil_bench.clock import TickUnwrapper
+from hil_bench.clock import EDGE_COUNT_MODULUS as _COUNT_MOD
+from hil_bench.clock import TIMER_MODULUS as _TIMER_MOD
+from hil_bench.clock import TickUnwrapper, signed_diff
 from hil_bench.faults.encoder_faults import (
     BrokenTooth,
     DirectionGlitch,
@@ -40,7 +42,6 @@ from hil_bench.faults.sample_faults import (
     SensorStuck,
 )
 from hil_bench.faults.spec import FaultSpec, check_params, fault_rng
-from hil_bench.faults.ticks import signed_diff
 from hil_bench.messages import (
     DRUM_SPEED_RESOLUTION_MPS,
     EDGE_COUNT_BITS,
@@ -68,8 +69,6 @@ SAMPLE_FAULTS: dict[str, type[SampleFault]] = {
     "sensor_dropout": SensorDropout,
 }
 
-_TIMER_MOD = 1 << TIMER_BITS
-_COUNT_MOD = 1 << EDGE_COUNT_BITS
 
 
 class SensorFaultInjector:

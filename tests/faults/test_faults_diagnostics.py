@@ -129,7 +129,7 @@ def test_healthy_stream_raises_no_flag(name):
     rig, duration, cfg = HEALTHY[name]
     result = diagnose(rig, duration, cfg=cfg)
     assert raised(result) == F.NONE
-    assert not any(d.degraded.abs_fallback or d.degraded.relock for _, d in result)
+    assert not any(d.degraded.abs_fallback or d.degraded.freeze_observers for _, d in result)
 
 
 def square(t):
@@ -272,7 +272,7 @@ def test_time_going_backwards_is_a_clock_jump_and_starts_over():
         diag.step(t, f.edges, f.pressure, f.drum_speed)
     t, f = frames[10]
     d = diag.step(t, f.edges, f.pressure, f.drum_speed)
-    assert d.flags & F.CLOCK_JUMP and d.degraded.relock and d.degraded.abs_fallback
+    assert d.flags & F.CLOCK_JUMP and d.degraded.freeze_observers and d.degraded.abs_fallback
 
 
 def test_plant_watchdog_bit_is_reported():
@@ -297,9 +297,9 @@ def test_duplicate_reordered_and_future_edges():
     assert diag.step(t, (*f.edges, future), f.pressure, f.drum_speed).flags & F.CLOCK_JUMP
 
 
-def test_edges_lost_on_the_link_are_a_gap_without_relock():
+def test_edges_lost_on_the_link_are_a_gap_without_freeze():
     """A count jump consistent with the time is edges not received: the counts are right,
-    so no re-lock and no freeze."""
+    so the wheel's motion stays trusted: no freeze."""
     diag = EcuDiagnostics(TEETH, TICK_S, PERIOD_S, NOISY)
     frames = list(FREE.frames(0.2))
     seen = []
@@ -307,16 +307,16 @@ def test_edges_lost_on_the_link_are_a_gap_without_relock():
         d = diag.step(t, () if k == 100 else f.edges, f.pressure, f.drum_speed)
         seen.append(d)
     assert seen[101].flags == F.EDGE_GAP
-    assert not any(d.degraded.relock or d.degraded.freeze_observers for d in seen)
+    assert not any(d.degraded.freeze_observers for d in seen)
 
 
-def test_missing_edge_relocks_and_freezes_for_the_hold_time():
+def test_missing_edge_freezes_the_observers_for_the_hold_time():
     spec = FaultSpec("missing_edges", 0.5, 0.5015, {"probability": 1.0})  # one or two edges
     result = diagnose(FREE, 0.8, [spec], command=lambda t: 0.0)
-    relocks = [t for t, d in result if d.degraded.relock]
-    assert len(relocks) == 1 and 0.5 < relocks[0] < 0.505
-    frozen = [t for t, d in result if d.degraded.freeze_compensation]
-    assert frozen[0] == relocks[0] and frozen[-1] - frozen[0] == pytest.approx(0.049, abs=1e-9)
+    flagged = [t for t, d in result if d.flags & F.ENCODER]
+    assert len(flagged) == 1 and 0.5 < flagged[0] < 0.505
+    frozen = [t for t, d in result if d.degraded.freeze_observers]
+    assert frozen[0] == flagged[0] and frozen[-1] - frozen[0] == pytest.approx(0.049, abs=1e-9)
     assert not any(d.degraded.abs_fallback for _, d in result)
 
 

@@ -1,0 +1,215 @@
+"""The ECU's diagnostics, one step per control period: every concern's checks, then degradation.
+
+Order within a step: time (a restart resets everything), the link's counters, the pressure
+sample (against the brake model), the drum-speed sample, the motion bounds from the pressure
+the brake can have had, the encoder's edges, the drum against the wheel, and the degradation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from hil_bench.clock import TIMER_MODULUS
+from hil_bench.ecu.diagnostics.brake_model import BrakeModel
+from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
+from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
+from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
+from hil_bench.ecu.diagnostics.link import SampleTiming, link_flags
+from hil_bench.ecu.diagnostics.sensors import SampleMonitor
+from hil_bench.ecu.diagnostics.wheel_drum import WheelDrumCheck
+from hil_bench.ecu.diagnostics.windows import SlidingMax
+from hil_bench.faults.flags import FLAG_BITS as F
+from hil_bench.messages import (
+    DRUM_SPEED_RESOLUTION_MPS,
+    PRESSURE_RESOLUTION_BAR,
+    DrumSpeedSample,
+    EncoderEdge,
+    PressureSample,
+)
+
+#: control periods behind the recent pressure bound
+PRESSURE_HISTORY_STEPS = 32
+_PRESSURE_BAD = F.PRESSURE_IMPLAUSIBLE | F.PRESSURE_DROPOUT
+
+
+class EcuDiagnostics:
+    """Fault detection and degradation advice, one :meth:`step` per control period.
+
+    Pure and deterministic (no clock but the plant time it is given). Inputs are what the
+    ECU received; missing data are explicit (``None``), never exceptions. What it knows of
+    the rig is ``config`` (a parameter object, filled by the runner from the calibration).
+    """
+
+    def __init__(
+        self,
+        teeth: int,
+        timer_tick_s: float,
+        control_period_s: float,
+        config: DiagnosticsConfig | None = None,
+    ) -> None:
+        if teeth < 1 or not (timer_tick_s > 0 and control_period_s > 0):
+            raise ValueError("teeth >= 1, timer_tick_s > 0 and control_period_s > 0 required")
+        cfg = config or DiagnosticsConfig()
+        self.cfg = cfg
+        self.tick_s = timer_tick_s
+        self.period_s = control_period_s
+        self.encoder = EncoderMonitor(teeth, timer_tick_s, control_period_s, cfg)
+        self.dyn = WheelBounds(cfg)
+        self.brake = BrakeModel(cfg, control_period_s)
+        self.pressure = SampleMonitor(
+            PRESSURE_RESOLUTION_BAR, cfg.pressure_noise_std_bar, cfg.pressure_noise_max_bar,
+            0.0, cfg.max_pressure_bar, cfg.max_pressure_rate_bar_per_s, control_period_s,
+            cfg.noise_window,
+        )  # fmt: skip
+        self.drum = SampleMonitor(
+            DRUM_SPEED_RESOLUTION_MPS, cfg.drum_speed_noise_std_mps, cfg.drum_speed_noise_max_mps,
+            0.0, cfg.max_drum_speed_mps, cfg.max_drum_accel_mps2, control_period_s,
+            cfg.noise_window,
+        )  # fmt: skip
+        delay_limit_s = cfg.delay_limit_periods * control_period_s
+        self.pressure_timing = SampleTiming(
+            timer_tick_s, control_period_s, cfg.stale_after_s, delay_limit_s
+        )
+        self.drum_timing = SampleTiming(
+            timer_tick_s, control_period_s, cfg.stale_after_s, delay_limit_s
+        )
+        self.wheel_drum = WheelDrumCheck(cfg, timer_tick_s, control_period_s)
+        self.policy = DegradationPolicy(cfg)
+        self._p_recent = SlidingMax(PRESSURE_HISTORY_STEPS)  # max(measured, model) per period
+        self._pressure_margin = (
+            4 * cfg.pressure_noise_std_bar + cfg.max_pressure_rate_bar_per_s * control_period_s
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        for part in (
+            self.encoder, self.brake, self.pressure, self.drum, self.pressure_timing,
+            self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
+        ):  # fmt: skip
+            part.reset()
+        self._t_prev: float | None = None
+        self._t_start: float | None = None
+
+    def step(
+        self,
+        t_s: float,
+        edges: tuple[EncoderEdge, ...],
+        pressure: PressureSample | None,
+        drum_speed: DrumSpeedSample | None,
+        *,
+        pressure_cmd_bar: float | None = None,
+        link_events: Mapping[str, int] | None = None,
+        plant_watchdog: bool = False,
+    ) -> Diagnosis:
+        """Diagnose the control period ending at plant time ``t_s``.
+
+        ``edges``, ``pressure``, ``drum_speed``: what arrived for this period (None: no
+        sample). ``pressure_cmd_bar``: the command in force at the plant during the period
+        (the one computed at the previous step; None: unknown). ``link_events``: increments
+        since the last step of the link's counters (``hil_bench.io.stats.LinkStats``: ``lost``,
+        ``resyncs``, ``corrupt``, ``duplicates``, ``reordered``; ``late``: frames older than
+        the link's age limit, where a link measures it). ``plant_watchdog``: the plant's
+        :class:`PeriodEnd` bit.
+        """
+        if not math.isfinite(t_s / self.tick_s):  # no plant time: nothing can be judged
+            return self.policy.step(self._t_prev or 0.0, F.CLOCK_JUMP, False)
+        flags = F.NONE
+        if self._t_prev is not None:
+            if t_s < self._t_prev:  # the plant restarted: start over
+                self.reset()
+                flags |= F.CLOCK_JUMP
+            elif t_s - self._t_prev > self.cfg.stale_after_s:
+                flags |= F.STALE_INPUT  # no period reached us for a while
+        if self._t_start is None:
+            self._t_start = t_s
+        self._t_prev = t_s
+        held = self.policy.held(t_s)  # raised within hold_s before this step
+        now = round(t_s / self.tick_s) % TIMER_MODULUS
+        flags |= link_flags(link_events, plant_watchdog)
+        p_bar, pf = self._pressure(t_s, now, pressure, pressure_cmd_bar, plant_watchdog)
+        v, df = self._drum_sample(t_s, now, drum_speed)
+        flags |= pf | df
+        p_ok = p_bar is not None and not ((held | flags) & F.PRESSURE_IMPLAUSIBLE)
+        p_hi = self._p_recent.max if p_ok else math.inf
+        self._bounds(p_hi, v, held | flags)
+        enc = F.NONE
+        encoder, dyn = self.encoder, self.dyn
+        for e in edges:
+            enc |= encoder.edge(e, now, dyn)
+        if encoder.dropout(now, dyn):
+            enc |= F.ENCODER_DROPOUT
+        flags |= enc
+        encoder_ok = not ((held | flags) & F.ENCODER)
+        if flags & _PRESSURE_BAD:
+            p_hi = math.inf
+        flags |= self.wheel_drum.check(t_s, now, v, encoder if encoder_ok else None, p_hi)
+        anomaly, encoder.anomaly = encoder.anomaly or bool(flags & F.CLOCK_JUMP), False
+        return self.policy.step(t_s, flags, anomaly)
+
+    # -- inputs ----------------------------------------------------------------------------
+
+    def _pressure(
+        self,
+        t_s: float,
+        now: int,
+        sample: PressureSample | None,
+        cmd_bar: float | None,
+        watchdog: bool,
+    ) -> tuple[float | None, int]:
+        if cmd_bar is not None and not math.isfinite(cmd_bar):
+            cmd_bar = None
+        predicted = self.brake.step(cmd_bar)
+        if sample is None:  # not received: the link counts the loss; stale if it lasts
+            return None, self.pressure_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
+        flags = self.pressure_timing.age_flags(t_s, now, sample.t_ticks)
+        if not sample.valid:
+            return None, flags | F.PRESSURE_DROPOUT
+        value = sample.pressure_bar
+        if not math.isfinite(value):
+            self.pressure.check(t_s, value, value)
+            return None, flags | F.PRESSURE_IMPLAUSIBLE
+        if (predicted is None and cmd_bar is not None) or watchdog:
+            self.brake.sync(value)  # start, or the plant holds its own safe pressure
+            predicted = None
+        residual = value
+        if predicted is not None:
+            residual = value - predicted
+            if self.brake.implausible(value, predicted):
+                flags |= F.PRESSURE_IMPLAUSIBLE
+        if self.pressure.check(t_s, value, residual):
+            flags |= F.PRESSURE_IMPLAUSIBLE
+        self._p_recent.push(max(value, predicted or 0.0))
+        return value, flags
+
+    def _drum_sample(
+        self, t_s: float, now: int, sample: DrumSpeedSample | None
+    ) -> tuple[float | None, int]:
+        if sample is None:
+            return None, self.drum_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
+        flags = self.drum_timing.age_flags(t_s, now, sample.t_ticks)
+        if not sample.valid:
+            return None, flags | F.DRUM_SPEED_DROPOUT
+        v = sample.speed_mps
+        if self.drum.check(t_s, v, v):
+            return None, flags | F.DRUM_SPEED_IMPLAUSIBLE
+        self.wheel_drum.push_drum(t_s, v)
+        return v, flags
+
+    # -- cross checks ----------------------------------------------------------------------
+
+    def _bounds(self, p_hi: float, v: float | None, seen: int) -> None:
+        """Refresh the motion bounds from the pressure the brake can have had recently
+        (``p_hi``, inf: unknown) and the drum speed ``v``; ``seen``: flags held or raised."""
+        cfg, dyn = self.cfg, self.dyn
+        if p_hi != math.inf and len(self._p_recent):
+            dyn.pressure_hi_bar = min(p_hi + self._pressure_margin, cfg.max_pressure_bar)
+            dyn.recent_span_s = (len(self._p_recent) - 1) * self.period_s
+        else:
+            dyn.pressure_hi_bar = cfg.max_pressure_bar
+            dyn.recent_span_s = 0.0
+        if v is not None and not seen & F.DRUM_SPEED_IMPLAUSIBLE:
+            v_hi = v + 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
+            dyn.drum_cap_radps = v_hi * (1 + self.wheel_drum.overrun_slip) / cfg.radius_m
+        else:
+            dyn.drum_cap_radps = None

@@ -1,0 +1,288 @@
+"""Edge-by-edge physical plausibility of the encoder stream, and the wheel-motion bounds it uses.
+
+Per edge, on the interval τ between consecutive edges and the count step n:
+
+- the true mean speed over an interval lies in ω̄ ∈ [nΔθ(1−δ)/(τ+tick), nΔθ(1+δ)/(τ−tick)],
+  δ = (2 e_edge + min(k A Φ, 2A))/Φ for Φ = nΔθ (per-edge pitch/pulse-width error e_edge,
+  smooth harmonic error of amplitude A up to order k; slides Part II: θ_m = θ_r + f_r(θ_r));
+- two mean speeds a span S apart differ by at most U·S up and D·S down, with
+  D = γ_b P_hi / I + a_drum/R (the brake decelerates; the tyre can only pull the wheel down
+  as fast as the drum slows) and U = R μ_max F_z / I (slides Part I: I ω̇ = −R F_x − γ_b P_b,
+  |F_x| ≤ μ_max F_z): outside ⇒ EDGE_GAP (too slow: a missing edge doubles τ) or EXTRA_EDGE
+  (too fast);
+- a count step > 1 consistent with the time ⇒ EDGE_GAP (edges not received; counts right);
+- the third difference of edge times Δ³t = T'''(θ) Δθ³ + errors, with
+  |T'''| ≤ 3A²/ω⁵ + J/ω⁴ (T(θ) the inverse trajectory, J the jerk bound) and errors
+  ≤ 8 e_edge/ω + 4 ticks ⇒ EDGE_JITTER beyond;
+- no edge although the wheel, decelerating at most D from its last speed, must have turned
+  ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT;
+- the raw step rules (reordered, duplicate, backwards, no step) are the edge sequencer's
+  (:func:`hil_bench.estimators.edge_unwrap.classify_step`), mapped here onto flags.
+
+These bounds are worst cases, so a clean stream never raises a flag. (The edge sequencer of
+the wheel-speed estimator has its own ratio test; it decides only how far to advance the
+tooth index, never a flag.)
+
+References: slides Part I (wheel dynamics), Part II (encoder imperfections); Merry et al.,
+Mechatronics 20(1), 2010 (time stamps); Gustafsson, IEEE I&M Magazine 13(2), 2010.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable
+from typing import NamedTuple
+
+from hil_bench.clock import EDGE_COUNT_MODULUS, TIMER_MODULUS, signed_diff
+from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
+from hil_bench.estimators.edge_unwrap import (
+    BACKWARDS,
+    DUPLICATE,
+    FORWARD,
+    REORDERED,
+    classify_step,
+)
+from hil_bench.faults.flags import FLAG_BITS as F
+from hil_bench.messages import EDGE_COUNT_BITS, TIMER_BITS, EncoderEdge
+
+_OMEGA_MIN_RADPS = 0.01  # below, the wheel counts as stopped: no timing bound applies
+_STEP_FLAGS = {REORDERED: F.LINK_REORDER, DUPLICATE: F.LINK_DUPLICATE}
+
+
+class Interval(NamedTuple):
+    """Bounds of the true mean wheel speed between edge ticks ``a`` and ``b``."""
+
+    lo: float
+    hi: float
+    a: int
+    b: int
+
+
+class WheelBounds:
+    """The per-step bounds of wheel motion, from the pressure the brake can have."""
+
+    def __init__(self, cfg: DiagnosticsConfig) -> None:
+        self.cfg = cfg
+        k = 1.0 + cfg.model_tolerance
+        self._brake_decel_per_bar = k * cfg.brake_gain_nm_per_bar / cfg.inertia_kgm2
+        drum_term = cfg.max_drum_accel_mps2 / cfg.radius_m
+        # slides Part I: I ω̇ = −R F_x − γ_b P_b, |F_x| ≤ μ_max F_z
+        self.accel_max = (
+            k * cfg.radius_m * cfg.mu_max * cfg.vertical_load_n / cfg.inertia_kgm2
+            + drum_term
+            + cfg.wheel_accel_margin_radps2
+        )
+        self._decel_base = drum_term + cfg.wheel_accel_margin_radps2
+        self._decel_any = self._brake_decel_per_bar * cfg.max_pressure_bar + self._decel_base
+        self._jerk_brake = cfg.brake_gain_nm_per_bar * cfg.max_pressure_rate_bar_per_s
+        self._jerk_tyre = cfg.radius_m * cfg.vertical_load_n * cfg.xbs_max
+        self.recent_span_s = 0.0
+        self.pressure_hi_bar = cfg.max_pressure_bar
+        self.drum_cap_radps: float | None = None
+
+    def decel_max(self, span_s: float) -> float:
+        """Largest wheel deceleration over a span ending now (rad/s²)."""
+        if span_s <= self.recent_span_s:
+            return self._brake_decel_per_bar * self.pressure_hi_bar + self._decel_base
+        return self._decel_any
+
+    def jerk_max(self, accel: float, v_mps: float) -> float:
+        """|α̇| ≤ (γ_b Ṗ + R F_z |dμ/dλ| |λ̇|)/I, λ̇ = (R α − (1+λ) v̇)/v."""
+        c = self.cfg
+        slip_rate = (c.radius_m * accel + c.max_drum_accel_mps2) / max(v_mps, 1e-3)
+        return (
+            (1.0 + c.model_tolerance)
+            * (self._jerk_brake + self._jerk_tyre * slip_rate)
+            / c.inertia_kgm2
+        )
+
+
+class EncoderMonitor:
+    """Edge-by-edge plausibility of the encoder stream (module docstring)."""
+
+    def __init__(self, teeth: int, tick_s: float, period_s: float, cfg: DiagnosticsConfig):
+        self.cfg = cfg
+        self.tick_s = tick_s
+        self.per_rev = teeth * cfg.edges_per_tooth
+        self.dtheta = 2.0 * math.pi / self.per_rev
+        self.slope = cfg.harmonic_order_max * cfg.harmonic_error_max_rad
+        self.future_ticks = max(1, round(period_s / tick_s))
+        self.k_window = max(4, self.per_rev // 4)
+        order_pitch = cfg.harmonic_order_max * self.dtheta
+        self._jitter_smooth = cfg.harmonic_error_max_rad * order_pitch**3
+        self._dropout_need = cfg.dropout_edges * self.dtheta + 2 * (
+            cfg.edge_angle_error_max_rad + cfg.harmonic_error_max_rad
+        )
+        self._spacing: dict[int, float] = {}  # spacing_error(n), memoised: n takes few values
+        self.reset()
+
+    def reset(self) -> None:
+        self.last: tuple[int, int] | None = None  # (tick, count)
+        self.count = 0  # unwrapped edge count
+        self.accepted: deque[Interval] = deque(maxlen=3)
+        self.candidates: list[Interval] = []
+        self.unit: list[int] = []  # ticks of edges one count apart (third differences)
+        self.window: deque[tuple[int, int]] = deque(maxlen=self.k_window + 1)
+        self.rev: deque[tuple[int, int]] = deque(maxlen=self.per_rev + 1)
+        self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
+
+    # -- error bounds ----------------------------------------------------------------------
+
+    def spacing_error(self, n: int) -> float:
+        """Relative bound of the angle error over ``n`` edge spacings."""
+        d = self._spacing.get(n)
+        if d is None:
+            c = self.cfg
+            phi = n * self.dtheta
+            d = (
+                2 * c.edge_angle_error_max_rad + min(self.slope * phi, 2 * c.harmonic_error_max_rad)
+            ) / phi
+            if len(self._spacing) < 64:
+                self._spacing[n] = d
+        return d
+
+    def interval(self, n: int, a: int, b: int) -> Interval:
+        tau = signed_diff(b, a, TIMER_BITS) * self.tick_s
+        phi = n * self.dtheta
+        d = self.spacing_error(n)
+        lo = phi * (1 - d) / (tau + self.tick_s)
+        hi = phi * (1 + d) / (tau - self.tick_s) if tau > self.tick_s else math.inf
+        return Interval(lo, hi, a, b)
+
+    def verdict(self, refs: Iterable[Interval], new: Interval, dyn: WheelBounds) -> int:
+        """−1: slower than any reference allows, +1: faster than any allows, 0: consistent.
+
+        Judged against each recent accepted interval, so one or two intervals shortened or
+        lengthened within the bounds (a glitch next to an edge) cannot make the next clean
+        interval look wrong."""
+        slow = fast = True
+        for ref in refs:
+            span = signed_diff(new.b, ref.a, TIMER_BITS) * self.tick_s
+            slow &= new.hi < ref.lo - dyn.decel_max(span) * span
+            fast &= new.lo > ref.hi + dyn.accel_max * span
+        return -1 if slow else 1 if fast else 0
+
+    # -- per edge --------------------------------------------------------------------------
+
+    def edge(self, edge: EncoderEdge, now: int, dyn: WheelBounds) -> int:
+        t, c = edge.t_ticks % TIMER_MODULUS, edge.count % EDGE_COUNT_MODULUS
+        if signed_diff(t, now, TIMER_BITS) > self.future_ticks:
+            return F.CLOCK_JUMP  # latched after the period it arrived in: a restarted clock
+        if self.last is None:
+            self.last = (t, c)
+            return F.NONE
+        a, last_c = self.last
+        dc = signed_diff(c, last_c, EDGE_COUNT_BITS)
+        kind = classify_step(signed_diff(t, a, TIMER_BITS), dc)
+        if kind in _STEP_FLAGS:
+            return _STEP_FLAGS[kind]  # the last edge stays the reference
+        self.last = (t, c)
+        self.count += dc
+        if kind != FORWARD:
+            self.anomaly = True
+            self._forget()
+            return F.DIRECTION_GLITCH if kind == BACKWARDS else F.EXTRA_EDGE
+        new = self.interval(dc, a, t)
+        verdict = self.verdict(self.accepted, new, dyn) if self.accepted else None
+        if dyn.drum_cap_radps is not None and new.lo > 1.5 * dyn.drum_cap_radps:
+            verdict = 1  # faster than the drum allows, by far more than any slip
+        if verdict == 0:
+            return self._accept(new, dc, dyn)
+        cands = self.candidates = [*self.candidates[-2:], new]
+        if len(cands) == 3 and not (
+            self.verdict((cands[0],), cands[1], dyn) or self.verdict((cands[1],), cands[2], dyn)
+        ):  # three mutually consistent intervals: (re-)acquire the reference
+            self.accepted.clear()
+            self.accepted.extend(cands)
+            self.candidates = []
+        if verdict is None:
+            return F.NONE
+        self.anomaly = True
+        self._forget()
+        return F.EDGE_GAP if verdict < 0 else F.EXTRA_EDGE
+
+    def _forget(self) -> None:
+        """An anomaly: the speed windows and the third differences start over."""
+        self.unit.clear()
+        self.window.clear()
+        self.rev.clear()
+
+    def _accept(self, new: Interval, dc: int, dyn: WheelBounds) -> int:
+        self.accepted.append(new)
+        self.candidates = []
+        for hist in (self.window, self.rev):
+            if not hist:
+                hist.append((new.a, self.count - dc))
+            hist.append((new.b, self.count))
+        if dc > 1:
+            self.unit = [new.b]
+            return F.EDGE_GAP  # edges not received (the count is right)
+        self.unit = [*self.unit[-3:], new.b] if self.unit else [new.a, new.b]
+        return self._jitter(dyn)
+
+    def _jitter(self, dyn: WheelBounds) -> int:
+        if len(self.unit) < 4:
+            return F.NONE
+        t0, t1, t2, t3 = self.unit
+        cfg, tick = self.cfg, self.tick_s
+        d3 = (signed_diff(t3, t2, TIMER_BITS) - 2 * signed_diff(t2, t1, TIMER_BITS)
+              + signed_diff(t1, t0, TIMER_BITS)) * tick  # fmt: skip
+        span = signed_diff(t3, t0, TIMER_BITS) * tick
+        accel = max(dyn.decel_max(span), dyn.accel_max)
+        w = 3 * self.dtheta * (1 - self.spacing_error(3)) / (span + tick) - accel * span
+        if w < _OMEGA_MIN_RADPS:
+            return F.NONE
+        jerk = dyn.jerk_max(accel, cfg.radius_m * w)
+        # T''' of the inverse trajectory t = T(θ): (3α² − ω α̇)/ω⁵
+        physics = (3 * accel**2 / w**5 + jerk / w**4) * self.dtheta**3
+        errors = 8 * (cfg.edge_angle_error_max_rad + self._jitter_smooth) / w + 4 * tick
+        return F.EDGE_JITTER if abs(d3) > 1.2 * (physics + errors) else F.NONE
+
+    # -- per step --------------------------------------------------------------------------
+
+    def dropout(self, now: int, dyn: WheelBounds) -> bool:
+        """No edge since the last one although the wheel must have turned several."""
+        if self.last is None or not self.accepted:
+            return False
+        last_t = self.last[0]
+        elapsed = signed_diff(now, last_t, TIMER_BITS) * self.tick_s
+        if elapsed <= 0:
+            return False
+        w0, decel = math.inf, 0.0  # the slowest the wheel can be at the last edge
+        for ref in self.accepted:
+            before = signed_diff(last_t, ref.a, TIMER_BITS) * self.tick_s
+            d = dyn.decel_max(before + elapsed)
+            if ref.lo - d * before < w0:
+                w0, decel = ref.lo - d * before, d
+        if w0 < _OMEGA_MIN_RADPS:
+            return False
+        stop_s = w0 / decel
+        theta = w0 * elapsed - decel * elapsed**2 / 2 if elapsed < stop_s else w0 * stop_s / 2
+        return theta > self._dropout_need
+
+    def window_speed(self, now: int) -> tuple[float, float, float] | None:
+        """Mean wheel speed over the last ``k_window`` accepted spacings, its relative error
+        bound and how long ago the window began (s); None if there is none recent."""
+        if len(self.window) < 2:
+            return None
+        (ta, ca), (tb, cb) = self.window[0], self.window[-1]
+        n = cb - ca
+        span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
+        if n < self.k_window or span <= 0:
+            return None
+        age = signed_diff(now, tb, TIMER_BITS) * self.tick_s
+        if age > span:
+            return None  # the wheel may have slowed since
+        return n * self.dtheta / span, self.spacing_error(n) + self.tick_s / span, age + span
+
+    def rev_speed(self) -> tuple[float, int, int] | None:
+        """Mean speed over the last full revolution (every angle error cancels: the same
+        edge begins and ends it) and the revolution's first and last edge ticks."""
+        if len(self.rev) < 2:
+            return None
+        (ta, ca), (tb, cb) = self.rev[0], self.rev[-1]
+        span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
+        if cb - ca != self.per_rev or span <= 0:
+            return None
+        return 2.0 * math.pi / span, ta, tb

@@ -1,0 +1,103 @@
+"""Range, rate, noise and stuck checks of one scalar sensor (pressure, drum speed).
+
+- range: the sensor's span, widened by its noise and resolution;
+- rate: the physical rate bound (actuator rate limit, drum acceleration bound), +20 %;
+- noise: a robust second-difference scale of the residual (value minus a model, or the value):
+  median|Δ²x| = 0.6745·√6·σ for white noise, so σ̂ = median|Δ²x| / (0.6745·√6);
+- stuck: no change over as many samples as make a repeat of the nominal noise improbable
+  (probability below 1e-9), away from the range's ends (a sensor may rest there).
+
+References: Gustafsson, "Statistical signal processing approaches to fault detection", Annual
+Reviews in Control 31(1), 2007 (robust scale by the median of differences).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from hil_bench.ecu.diagnostics.windows import SlidingMedian
+
+_MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
+_FALSE_STUCK = 1e-9  # probability that a healthy noisy sensor repeats itself long enough
+
+
+def stuck_samples(sigma_lsb: float) -> int | None:
+    """Repeats of one value that a healthy sensor with noise ``sigma_lsb`` (in LSB) makes with
+    probability below 1e-9; None if the noise is too small to flicker."""
+    if sigma_lsb < 0.5:
+        return None
+    worst = 0.0
+    span = int(10 * sigma_lsb) + 2
+    for i in range(11):  # worst alignment of the true value on the quantisation grid
+        mu = i / 10.0
+        p = 0.0
+        for j in range(-span, span + 1):
+            lo = (j - 0.5 - mu) / (sigma_lsb * math.sqrt(2.0))
+            hi = (j + 0.5 - mu) / (sigma_lsb * math.sqrt(2.0))
+            p += (0.5 * (math.erf(hi) - math.erf(lo))) ** 2
+        worst = max(worst, p)
+    return 1 + math.ceil(math.log(_FALSE_STUCK) / math.log(worst))
+
+
+class SampleMonitor:
+    """Range, rate, noise and stuck checks of one scalar sensor (module docstring)."""
+
+    def __init__(
+        self,
+        lsb: float,
+        sigma: float,
+        noise_max: float,
+        lo: float,
+        hi: float,
+        rate_max: float,
+        period_s: float,
+        window: int,
+    ) -> None:
+        self.lsb = lsb
+        self.sigma = sigma
+        self.noise_max = noise_max
+        margin = 4 * sigma + 2 * lsb
+        self.lo, self.hi = lo - margin, hi + margin
+        self.edge_lo, self.edge_hi = lo + 3 * sigma + lsb, hi - 3 * sigma - lsb
+        self.rate_max = rate_max
+        self.period_s = period_s
+        self.window = window
+        self.stuck_n = stuck_samples(sigma / lsb)
+        self._noise = 4 * math.sqrt(2.0) * sigma + 2 * lsb  # rate check: two noisy samples
+        self._rate_dt_max = 5 * period_s
+        self._gap_max = 1.5 * period_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev: tuple[float, float] | None = None  # (t_s, value)
+        self.residuals: deque[tuple[float, float]] = deque(maxlen=3)
+        self.d2 = SlidingMedian(self.window)
+        self.repeats = 0
+
+    def check(self, t_s: float, value: float, residual: float) -> bool:
+        """True if the sample is implausible. ``residual``: value minus a model (or value)."""
+        if not (math.isfinite(value) and math.isfinite(residual)):
+            self.reset()
+            return True
+        bad = not (self.lo <= value <= self.hi)
+        prev = self.prev
+        if prev is not None:
+            dt = t_s - prev[0]
+            if 0 < dt <= self._rate_dt_max:
+                bad |= abs(value - prev[1]) > 1.2 * self.rate_max * dt + self._noise
+            self.repeats = self.repeats + 1 if value == prev[1] else 0
+        self.prev = (t_s, value)
+        res = self.residuals
+        if res and not (0 < t_s - res[-1][0] <= self._gap_max):
+            res.clear()
+            self.d2.clear()
+        res.append((t_s, residual))
+        if len(res) == 3:
+            r0, r1, r2 = res[0][1], res[1][1], res[2][1]
+            self.d2.push(abs(r2 - 2 * r1 + r0))
+            if len(self.d2) > self.window // 2:
+                bad |= self.d2.median / _MEDIAN_ABS_D2 > self.noise_max
+        if self.stuck_n is not None and self.edge_lo < value < self.edge_hi:
+            bad |= self.repeats + 1 >= self.stuck_n
+        return bad

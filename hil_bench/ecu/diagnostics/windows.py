@@ -1,0 +1,129 @@
+"""Sliding windows the diagnostics keep per period, at O(1) or O(log n) cost per sample.
+
+- :class:`SlidingMax`: the maximum of the last ``n`` values, with a monotonic deque (each
+  value enters and leaves it once: amortised O(1); Lemire, "Streaming maximum-minimum filter
+  using no more than three comparisons per element", Nordic J. Computing 13(4), 2006).
+- :class:`SlidingMedian`: the median of the last ``n`` values, from a sorted copy kept by
+  binary insertion and deletion (O(log n) search, O(n) memmove of a tiny list).
+- :class:`TimedHistory`: the last ``n`` (time, value) samples with the maximum over any
+  recent span (the monotonic deque searched by time) and the sum over a time range.
+
+All return exactly what the scan over the window they replace returns (max and order
+statistics do not depend on the order of evaluation; the range sum adds in time order).
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right, insort
+from collections import deque
+from itertools import islice
+
+
+class SlidingMax:
+    """max() of the last ``n`` pushed values."""
+
+    def __init__(self, n: int) -> None:
+        if n < 1:
+            raise ValueError(f"window must hold at least one value, got {n}")
+        self.n = n
+        self.reset()
+
+    def reset(self) -> None:
+        self._seq: deque[int] = deque()  # push numbers of the candidates, oldest first
+        self._val: deque[float] = deque()  # their values, strictly decreasing
+        self._pushed = 0
+
+    def push(self, value: float) -> None:
+        seq, val = self._seq, self._val
+        while val and val[-1] <= value:  # dominated: never the max again
+            val.pop()
+            seq.pop()
+        seq.append(self._pushed)
+        val.append(value)
+        self._pushed += 1
+        if seq[0] <= self._pushed - 1 - self.n:  # the front left the window
+            seq.popleft()
+            val.popleft()
+
+    def __len__(self) -> int:
+        """How many values the window holds (at most ``n``)."""
+        return min(self._pushed, self.n)
+
+    @property
+    def max(self) -> float:
+        """The window's maximum (``-inf`` when empty)."""
+        return self._val[0] if self._val else -math.inf
+
+
+class SlidingMedian:
+    """The upper median ``sorted(window)[len // 2]`` of the last ``n`` pushed values."""
+
+    def __init__(self, n: int) -> None:
+        self._window: deque[float] = deque(maxlen=n)
+        self._sorted: list[float] = []
+
+    def clear(self) -> None:
+        self._window.clear()
+        self._sorted.clear()
+
+    def push(self, value: float) -> None:
+        if len(self._window) == self._window.maxlen:
+            del self._sorted[bisect_left(self._sorted, self._window[0])]
+        self._window.append(value)
+        insort(self._sorted, value)
+
+    def __len__(self) -> int:
+        return len(self._window)
+
+    @property
+    def median(self) -> float:
+        return self._sorted[len(self._sorted) // 2]
+
+
+class TimedHistory:
+    """The last ``n`` samples (t, v), times non-decreasing, with span max and range sums."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.reset()
+
+    def reset(self) -> None:
+        self.times: deque[float] = deque(maxlen=self.n)
+        self.values: deque[float] = deque(maxlen=self.n)
+        # monotonic deque of the window's suffix maxima: push number, time, value
+        self._peak_seq: deque[int] = deque()
+        self._peak_t: deque[float] = deque()
+        self._peak_v: deque[float] = deque()
+        self._pushed = 0
+
+    def push(self, t: float, v: float) -> None:
+        self.times.append(t)
+        self.values.append(v)
+        pv = self._peak_v
+        while pv and pv[-1] <= v:
+            pv.pop()
+            self._peak_t.pop()
+            self._peak_seq.pop()
+        self._peak_seq.append(self._pushed)
+        self._peak_t.append(t)
+        pv.append(v)
+        self._pushed += 1
+        if self._peak_seq[0] <= self._pushed - 1 - self.n:
+            self._peak_seq.popleft()
+            self._peak_t.popleft()
+            pv.popleft()
+
+    def max_since(self, start: float) -> float:
+        """max of the values with t >= ``start`` (``-inf`` if none): the first suffix maximum
+        at or after ``start``, found by bisection on the peaks' times."""
+        i = bisect_left(self._peak_t, start)
+        return self._peak_v[i] if i < len(self._peak_v) else -math.inf
+
+    def range(self, t_a: float, t_b: float) -> tuple[int, float]:
+        """(count, sum) of the values with ``t_a <= t <= t_b``, summed in time order."""
+        i = bisect_left(self.times, t_a)
+        j = bisect_right(self.times, t_b)
+        if j <= i:
+            return 0, 0.0
+        return j - i, sum(islice(self.values, i, j))
