@@ -29,7 +29,8 @@ def test_recording_is_the_inproc_run(tmp_path):
 
 def test_replay_reproduces_and_detects_a_difference():
     rec = bench.record(bench.SCENARIO, SHORT)
-    assert len(bench._replay_clean(rec)) == len(rec.periods)
+    wall, cpu_ns = bench._replay_clean(rec)
+    assert len(wall) == len(rec.periods) and cpu_ns > 0
     totals, parts, calls = bench._replay_timed(rec)
     assert len(parts) == len(bench.PARTS) and all(len(p) == len(totals) for p in parts)
     # every wrapped part runs each period (the wheel speed twice: edges in, estimate out)

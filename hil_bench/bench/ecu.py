@@ -64,6 +64,7 @@ class Recording:
     scenario: Any  #: the validated scenario (the replay builds its ECU from it)
     periods: tuple[RecordedPeriod, ...]
     plant_step_ns: tuple[int, ...]  #: Plant.step alone, per period
+    plant_cpu_ns: int  #: thread CPU time of all the plant's steps
 
 
 def record(scenario_path: Path = SCENARIO, overrides: list[str] | None = None) -> Recording:
@@ -76,11 +77,14 @@ def record(scenario_path: Path = SCENARIO, overrides: list[str] | None = None) -
     clock = time.perf_counter_ns
     periods: list[RecordedPeriod] = []
     plant_ns: list[int] = []
+    plant_cpu = 0
     command: float | None = None
     for _ in range(a.n_steps):
+        c0 = time.thread_time_ns()
         t0 = clock()
         frame, truth = a.plant.step(command)
         plant_ns.append(clock() - t0)
+        plant_cpu += time.thread_time_ns() - c0
         frame = a.sensor_faults.apply(frame, truth.t_s)
         seen = truth if a.ecu_reads_truth else None
         cmd, _ = a.ecu.step(frame.edges, frame.pressure, frame.drum_speed, frame.period_end, seen)
@@ -92,7 +96,7 @@ def record(scenario_path: Path = SCENARIO, overrides: list[str] | None = None) -
         )
         if a.finished(truth):
             break
-    return Recording(scenario, tuple(periods), tuple(plant_ns))
+    return Recording(scenario, tuple(periods), tuple(plant_ns), plant_cpu)
 
 
 def _fresh_ecu(scenario: Any) -> Ecu:
@@ -108,16 +112,18 @@ def _check(period: RecordedPeriod, command_bar: float, k: int) -> None:
         )
 
 
-def _replay_clean(rec: Recording) -> list[int]:
-    """``Ecu.step`` as a whole, per period (ns)."""
+def _replay_clean(rec: Recording) -> tuple[list[int], int]:
+    """``Ecu.step`` as a whole: wall time per period (ns), and the pass's thread CPU time (ns:
+    unlike wall time, not inflated when other processes preempt this one)."""
     ecu, clock, out = _fresh_ecu(rec.scenario), time.perf_counter_ns, []
     gc.collect()
+    cpu0 = time.thread_time_ns()
     for k, p in enumerate(rec.periods):
         t0 = clock()
         cmd, _ = ecu.step(p.edges, p.pressure, p.drum_speed, p.end, p.truth)
         out.append(clock() - t0)
         _check(p, cmd.pressure_cmd_bar, k)
-    return out
+    return out, time.thread_time_ns() - cpu0
 
 
 def _timed(fn: Callable[..., Any], acc: list[int], slot: int) -> Callable[..., Any]:
@@ -206,11 +212,14 @@ def run_ecu_bench(
     rec = record(scenario_path, overrides)
     overhead = wrapper_overhead_ns()
     clean: list[int] = []
+    cpu_ns = 0
     glue: list[int] = []
     parts: list[list[int]] = [[] for _ in PARTS]
     timed_totals: list[int] = []
     for _ in range(repeats):
-        clean += _replay_clean(rec)
+        wall, cpu = _replay_clean(rec)
+        clean += wall
+        cpu_ns += cpu
         totals, per_part, calls = _replay_timed(rec)
         per_period_calls = calls / len(rec.periods)
         timed_totals += totals
@@ -233,6 +242,8 @@ def run_ecu_bench(
             "total_timed": _stats_us(timed_totals),
             "plant_step": _stats_us(list(rec.plant_step_ns)),
         },
+        "total_cpu_us_mean": cpu_ns / (repeats * len(rec.periods)) / 1e3,
+        "plant_cpu_us_mean": rec.plant_cpu_ns / len(rec.periods) / 1e3,
         "budget_us_p50": dict(BUDGET_US),
     }
     return result
@@ -248,6 +259,10 @@ def format_result(result: dict[str, Any]) -> str:
     ]
     for name, s in us.items():
         lines.append(f"{name:<20}{s['p50']:>9.2f}{s['p99']:>9.2f}{s['mean']:>9.2f}")
+    lines.append(
+        f"thread CPU time, mean per period: Ecu.step {result['total_cpu_us_mean']:.2f} us, "
+        f"plant step {result['plant_cpu_us_mean']:.2f} us (not inflated by preemption)"
+    )
     b = result["budget_us_p50"]
     lines.append(
         f"budget p50: Ecu.step <= {b['ecu_total']:.0f} us (now {us['total']['p50']:.1f}), "

@@ -124,8 +124,9 @@ class Ecu:
         degraded = diagnosis.degraded
         self.wheel_speed.push_edges(edges)
         wheel = self.wheel_speed.estimate(t_s)
-        drum = self.drum_speed.step(_valid(drum_speed, "speed_mps"))
-        p_bar = _valid(pressure, "pressure_bar")
+        v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
+        drum = self.drum_speed.step(v_mps)
+        p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
         if p_bar is not None:
             self._pressure_bar = p_bar
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
@@ -264,12 +265,6 @@ def _guarded_step(observer: Any, *inputs: Any) -> Any:
         pass
     observer.reset()
     return observer.step(*inputs)
-
-
-def _valid(sample: PressureSample | DrumSpeedSample | None, name: str) -> float | None:
-    if sample is None or not sample.valid:
-        return None
-    return getattr(sample, name)
 
 
 def _quantise_command(pressure_bar: float, max_bar: float) -> float:

@@ -126,6 +126,8 @@ class EncoderMonitor:
         self.window: deque[tuple[int, int]] = deque(maxlen=self.k_window + 1)
         self.rev: deque[tuple[int, int]] = deque(maxlen=self.per_rev + 1)
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
+        self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
+        self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
 
     # -- error bounds ----------------------------------------------------------------------
 
@@ -171,6 +173,7 @@ class EncoderMonitor:
             return F.CLOCK_JUMP  # latched after the period it arrived in: a restarted clock
         if self.last is None:
             self.last = (t, c)
+            self._refs = None
             return F.NONE
         a, last_c = self.last
         dc = signed_diff(c, last_c, EDGE_COUNT_BITS)
@@ -178,6 +181,7 @@ class EncoderMonitor:
         if kind in _STEP_FLAGS:
             return _STEP_FLAGS[kind]  # the last edge stays the reference
         self.last = (t, c)
+        self._refs = None  # the dropout references change with the last edge
         self.count += dc
         if kind != FORWARD:
             self.anomaly = True
@@ -207,6 +211,7 @@ class EncoderMonitor:
         self.unit.clear()
         self.window.clear()
         self.rev.clear()
+        self._summaries_valid = False
 
     def _accept(self, new: Interval, dc: int, dyn: WheelBounds) -> int:
         self.accepted.append(new)
@@ -215,6 +220,7 @@ class EncoderMonitor:
             if not hist:
                 hist.append((new.a, self.count - dc))
             hist.append((new.b, self.count))
+        self._summaries_valid = False
         if dc > 1:
             self.unit = [new.b]
             return F.EDGE_GAP  # edges not received (the count is right)
@@ -249,40 +255,55 @@ class EncoderMonitor:
         elapsed = signed_diff(now, last_t, TIMER_BITS) * self.tick_s
         if elapsed <= 0:
             return False
+        if self._refs is None:  # how long before the last edge each reference began
+            tick = self.tick_s
+            self._refs = [
+                (signed_diff(last_t, r.a, TIMER_BITS) * tick, r.lo) for r in self.accepted
+            ]
         w0, decel = math.inf, 0.0  # the slowest the wheel can be at the last edge
-        for ref in self.accepted:
-            before = signed_diff(last_t, ref.a, TIMER_BITS) * self.tick_s
+        for before, lo in self._refs:
             d = dyn.decel_max(before + elapsed)
-            if ref.lo - d * before < w0:
-                w0, decel = ref.lo - d * before, d
+            if lo - d * before < w0:
+                w0, decel = lo - d * before, d
         if w0 < _OMEGA_MIN_RADPS:
             return False
         stop_s = w0 / decel
         theta = w0 * elapsed - decel * elapsed**2 / 2 if elapsed < stop_s else w0 * stop_s / 2
         return theta > self._dropout_need
 
+    def _summarise(self) -> None:
+        """The window's and the revolution's mean speeds: they change only with an edge."""
+        self._window_summary = self._rev_summary = None
+        if len(self.window) >= 2:
+            (ta, ca), (tb, cb) = self.window[0], self.window[-1]
+            n = cb - ca
+            span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
+            if n >= self.k_window and span > 0:
+                err = self.spacing_error(n) + self.tick_s / span
+                self._window_summary = (n * self.dtheta / span, err, span, tb)
+        if len(self.rev) >= 2:
+            (ta, ca), (tb, cb) = self.rev[0], self.rev[-1]
+            span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
+            if cb - ca == self.per_rev and span > 0:
+                self._rev_summary = (2.0 * math.pi / span, ta, tb)
+        self._summaries_valid = True
+
     def window_speed(self, now: int) -> tuple[float, float, float] | None:
         """Mean wheel speed over the last ``k_window`` accepted spacings, its relative error
         bound and how long ago the window began (s); None if there is none recent."""
-        if len(self.window) < 2:
+        if not self._summaries_valid:
+            self._summarise()
+        if self._window_summary is None:
             return None
-        (ta, ca), (tb, cb) = self.window[0], self.window[-1]
-        n = cb - ca
-        span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
-        if n < self.k_window or span <= 0:
-            return None
+        omega, err, span, tb = self._window_summary
         age = signed_diff(now, tb, TIMER_BITS) * self.tick_s
         if age > span:
             return None  # the wheel may have slowed since
-        return n * self.dtheta / span, self.spacing_error(n) + self.tick_s / span, age + span
+        return omega, err, age + span
 
     def rev_speed(self) -> tuple[float, int, int] | None:
         """Mean speed over the last full revolution (every angle error cancels: the same
         edge begins and ends it) and the revolution's first and last edge ticks."""
-        if len(self.rev) < 2:
-            return None
-        (ta, ca), (tb, cb) = self.rev[0], self.rev[-1]
-        span = signed_diff(tb, ta, TIMER_BITS) * self.tick_s
-        if cb - ca != self.per_rev or span <= 0:
-            return None
-        return 2.0 * math.pi / span, ta, tb
+        if not self._summaries_valid:
+            self._summarise()
+        return self._rev_summary

@@ -3,7 +3,9 @@
 - range: the sensor's span, widened by its noise and resolution;
 - rate: the physical rate bound (actuator rate limit, drum acceleration bound), +20 %;
 - noise: a robust second-difference scale of the residual (value minus a model, or the value):
-  median|Δ²x| = 0.6745·√6·σ for white noise, so σ̂ = median|Δ²x| / (0.6745·√6);
+  median|Δ²x| = 0.6745·√6·σ for white noise, so σ̂ = median|Δ²x| / (0.6745·√6); the median
+  of a window exceeds a limit exactly when more than half its values do, so the check keeps
+  a running count of the window's values beyond the limit instead of sorting it;
 - stuck: no change over as many samples as make a repeat of the nominal noise improbable
   (probability below 1e-9), away from the range's ends (a sensor may rest there).
 
@@ -15,8 +17,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-
-from hil_bench.ecu.diagnostics.windows import SlidingMedian
 
 _MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
 _FALSE_STUCK = 1e-9  # probability that a healthy noisy sensor repeats itself long enough
@@ -71,9 +71,14 @@ class SampleMonitor:
 
     def reset(self) -> None:
         self.prev: tuple[float, float] | None = None  # (t_s, value)
-        self.residuals: deque[tuple[float, float]] = deque(maxlen=3)
-        self.d2 = SlidingMedian(self.window)
+        self._clear_noise()
         self.repeats = 0
+
+    def _clear_noise(self) -> None:
+        self._r: list[float] = []  # the last (up to) three residuals, one period apart
+        self._t_res = -math.inf  # time of the last residual
+        self._noisy: deque[bool] = deque(maxlen=self.window)  # |Δ²r|/(0.6745√6) > noise_max
+        self._noisy_count = 0
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""
@@ -88,16 +93,26 @@ class SampleMonitor:
                 bad |= abs(value - prev[1]) > 1.2 * self.rate_max * dt + self._noise
             self.repeats = self.repeats + 1 if value == prev[1] else 0
         self.prev = (t_s, value)
-        res = self.residuals
-        if res and not (0 < t_s - res[-1][0] <= self._gap_max):
-            res.clear()
-            self.d2.clear()
-        res.append((t_s, residual))
-        if len(res) == 3:
-            r0, r1, r2 = res[0][1], res[1][1], res[2][1]
-            self.d2.push(abs(r2 - 2 * r1 + r0))
-            if len(self.d2) > self.window // 2:
-                bad |= self.d2.median / _MEDIAN_ABS_D2 > self.noise_max
+        r = self._r
+        if r and not (0 < t_s - self._t_res <= self._gap_max):
+            self._clear_noise()
+            r = self._r
+        self._t_res = t_s
+        r.append(residual)
+        if len(r) == 3:
+            r0, r1, r2 = r
+            del r[0]
+            noisy = abs(r2 - 2 * r1 + r0) / _MEDIAN_ABS_D2 > self.noise_max
+            window = self._noisy
+            if len(window) == self.window and window[0]:
+                self._noisy_count -= 1
+            window.append(noisy)
+            self._noisy_count += noisy
+            n = len(window)
+            if n > self.window // 2:
+                # median(window)/K > limit ⇔ sorted(window)[n // 2] is beyond it ⇔ at least
+                # n − n // 2 values are (the predicate is monotonic in the value)
+                bad |= self._noisy_count >= n - n // 2
         if self.stuck_n is not None and self.edge_lo < value < self.edge_hi:
             bad |= self.repeats + 1 >= self.stuck_n
         return bad

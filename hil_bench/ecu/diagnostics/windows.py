@@ -3,19 +3,17 @@
 - :class:`SlidingMax`: the maximum of the last ``n`` values, with a monotonic deque (each
   value enters and leaves it once: amortised O(1); Lemire, "Streaming maximum-minimum filter
   using no more than three comparisons per element", Nordic J. Computing 13(4), 2006).
-- :class:`SlidingMedian`: the median of the last ``n`` values, from a sorted copy kept by
-  binary insertion and deletion (O(log n) search, O(n) memmove of a tiny list).
 - :class:`TimedHistory`: the last ``n`` (time, value) samples with the maximum over any
   recent span (the monotonic deque searched by time) and the sum over a time range.
 
-All return exactly what the scan over the window they replace returns (max and order
-statistics do not depend on the order of evaluation; the range sum adds in time order).
+Both return exactly what the scan over the window they replace returns (a max does not
+depend on the order of evaluation; the range sum adds in time order).
 """
 
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right, insort
+from bisect import bisect_left, bisect_right
 from collections import deque
 from itertools import islice
 
@@ -54,31 +52,6 @@ class SlidingMax:
     def max(self) -> float:
         """The window's maximum (``-inf`` when empty)."""
         return self._val[0] if self._val else -math.inf
-
-
-class SlidingMedian:
-    """The upper median ``sorted(window)[len // 2]`` of the last ``n`` pushed values."""
-
-    def __init__(self, n: int) -> None:
-        self._window: deque[float] = deque(maxlen=n)
-        self._sorted: list[float] = []
-
-    def clear(self) -> None:
-        self._window.clear()
-        self._sorted.clear()
-
-    def push(self, value: float) -> None:
-        if len(self._window) == self._window.maxlen:
-            del self._sorted[bisect_left(self._sorted, self._window[0])]
-        self._window.append(value)
-        insort(self._sorted, value)
-
-    def __len__(self) -> int:
-        return len(self._window)
-
-    @property
-    def median(self) -> float:
-        return self._sorted[len(self._sorted) // 2]
 
 
 class TimedHistory:
