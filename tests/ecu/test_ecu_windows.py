@@ -25,7 +25,7 @@ def test_sliding_max_is_the_max_of_the_last_n(n, xs):
     for k, x in enumerate(xs):
         w.push(x)
         window = xs[max(0, k + 1 - n) : k + 1]
-        assert w.max == max(window) and len(w) == len(window)
+        assert w.max == max(window) and w.size == len(window)
 
 
 @SETTINGS

@@ -77,6 +77,10 @@ class Diagnosis:
         return f"Diagnosis(flags={self.flags!r}, active={self.active!r}, {self.degraded!r})"
 
 
+#: the diagnosis of a step with nothing raised, held or pending (shared: never mutated)
+_ALL_CLEAR = Diagnosis(0, 0, _DEGRADATIONS[False, False, False])
+
+
 class DegradationPolicy:
     """Hold times and the degradation they imply (module docstring)."""
 
@@ -104,6 +108,9 @@ class DegradationPolicy:
     def step(self, t_s: float, flags: int, anomaly: bool) -> Diagnosis:
         """Raise ``flags`` at ``t_s``; ``anomaly``: the encoder stream broke in this step."""
         raised = self._raised
+        quiet = not (flags or anomaly or raised or self._anomalies)
+        if quiet and self._freeze_since is None and t_s - self._fallback_s >= self._fallback_hold:
+            return _ALL_CLEAR  # nothing raised, held or pending: the common case
         bits = flags
         while bits:
             bit = bits & -bits  # lowest set bit

@@ -126,7 +126,8 @@ class EcuDiagnostics:
         self._t_prev = t_s
         held = self.policy.held(t_s)  # raised within hold_s before this step
         now = round(t_s / self.tick_s) % TIMER_MODULUS
-        flags |= link_flags(link_events, plant_watchdog)
+        if link_events or plant_watchdog:
+            flags |= link_flags(link_events, plant_watchdog)
         p_bar, pf = self._pressure(t_s, now, pressure, pressure_cmd_bar, plant_watchdog)
         v, df = self._drum_sample(t_s, now, drum_speed)
         flags |= pf | df
@@ -193,7 +194,7 @@ class EcuDiagnostics:
         v = sample.speed_mps
         if self.drum.check(t_s, v, v):
             return None, flags | F.DRUM_SPEED_IMPLAUSIBLE
-        self.wheel_drum.push_drum(t_s, v)
+        self.wheel_drum.drum.push(t_s, v)
         return v, flags
 
     # -- cross checks ----------------------------------------------------------------------
@@ -202,12 +203,13 @@ class EcuDiagnostics:
         """Refresh the motion bounds from the pressure the brake can have had recently
         (``p_hi``, inf: unknown) and the drum speed ``v``; ``seen``: flags held or raised."""
         cfg, dyn = self.cfg, self.dyn
-        if p_hi != math.inf and len(self._p_recent):
+        if p_hi != math.inf and self._p_recent.size:
             dyn.pressure_hi_bar = min(p_hi + self._pressure_margin, cfg.max_pressure_bar)
-            dyn.recent_span_s = (len(self._p_recent) - 1) * self.period_s
+            dyn.recent_span_s = (self._p_recent.size - 1) * self.period_s
         else:
             dyn.pressure_hi_bar = cfg.max_pressure_bar
             dyn.recent_span_s = 0.0
+        dyn.refresh()
         if v is not None and not seen & F.DRUM_SPEED_IMPLAUSIBLE:
             v_hi = v + 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
             dyn.drum_cap_radps = v_hi * (1 + self.wheel_drum.overrun_slip) / cfg.radius_m

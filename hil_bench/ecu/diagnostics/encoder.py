@@ -74,18 +74,21 @@ class WheelBounds:
             + cfg.wheel_accel_margin_radps2
         )
         self._decel_base = drum_term + cfg.wheel_accel_margin_radps2
-        self._decel_any = self._brake_decel_per_bar * cfg.max_pressure_bar + self._decel_base
+        self.decel_any = self._brake_decel_per_bar * cfg.max_pressure_bar + self._decel_base
         self._jerk_brake = cfg.brake_gain_nm_per_bar * cfg.max_pressure_rate_bar_per_s
         self._jerk_tyre = cfg.radius_m * cfg.vertical_load_n * cfg.xbs_max
-        self.recent_span_s = 0.0
+        self.recent_span_s = 0.0  #: spans up to this long saw at most ``pressure_hi_bar``
         self.pressure_hi_bar = cfg.max_pressure_bar
         self.drum_cap_radps: float | None = None
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Recompute the recent deceleration bound after ``pressure_hi_bar`` changed."""
+        self.decel_recent = self._brake_decel_per_bar * self.pressure_hi_bar + self._decel_base
 
     def decel_max(self, span_s: float) -> float:
         """Largest wheel deceleration over a span ending now (rad/s²)."""
-        if span_s <= self.recent_span_s:
-            return self._brake_decel_per_bar * self.pressure_hi_bar + self._decel_base
-        return self._decel_any
+        return self.decel_recent if span_s <= self.recent_span_s else self.decel_any
 
     def jerk_max(self, accel: float, v_mps: float) -> float:
         """|α̇| ≤ (γ_b Ṗ + R F_z |dμ/dλ| |λ̇|)/I, λ̇ = (R α − (1+λ) v̇)/v."""
@@ -261,8 +264,9 @@ class EncoderMonitor:
                 (signed_diff(last_t, r.a, TIMER_BITS) * tick, r.lo) for r in self.accepted
             ]
         w0, decel = math.inf, 0.0  # the slowest the wheel can be at the last edge
+        recent_span, recent, decel_any = dyn.recent_span_s, dyn.decel_recent, dyn.decel_any
         for before, lo in self._refs:
-            d = dyn.decel_max(before + elapsed)
+            d = recent if before + elapsed <= recent_span else decel_any  # dyn.decel_max
             if lo - d * before < w0:
                 w0, decel = lo - d * before, d
         if w0 < _OMEGA_MIN_RADPS:

@@ -70,7 +70,8 @@ class SampleMonitor:
         self.reset()
 
     def reset(self) -> None:
-        self.prev: tuple[float, float] | None = None  # (t_s, value)
+        self._t_prev: float | None = None  # the previous sample's time and value
+        self._v_prev = 0.0
         self._clear_noise()
         self.repeats = 0
 
@@ -86,13 +87,12 @@ class SampleMonitor:
             self.reset()
             return True
         bad = not (self.lo <= value <= self.hi)
-        prev = self.prev
-        if prev is not None:
-            dt = t_s - prev[0]
+        if self._t_prev is not None:
+            dt = t_s - self._t_prev
             if 0 < dt <= self._rate_dt_max:
-                bad |= abs(value - prev[1]) > 1.2 * self.rate_max * dt + self._noise
-            self.repeats = self.repeats + 1 if value == prev[1] else 0
-        self.prev = (t_s, value)
+                bad |= abs(value - self._v_prev) > 1.2 * self.rate_max * dt + self._noise
+            self.repeats = self.repeats + 1 if value == self._v_prev else 0
+        self._t_prev, self._v_prev = t_s, value
         r = self._r
         if r and not (0 < t_s - self._t_res <= self._gap_max):
             self._clear_noise()

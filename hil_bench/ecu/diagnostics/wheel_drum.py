@@ -42,6 +42,7 @@ class WheelDrumCheck:
         )  # fmt: skip
         self._tol_v = 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
         self._settle_steps = max(1, round(cfg.free_rolling_settle_s / period_s)) + 1
+        #: the plausible drum-speed samples (t_s, v): the aggregator pushes them
         self.drum = TimedHistory(round(DRUM_HISTORY_S / period_s) + 1)
         self._free_p = SlidingMax(self._settle_steps)  # highest pressure bound, settle window
         self.reset()
@@ -50,10 +51,6 @@ class WheelDrumCheck:
         self.drum.reset()
         self._free_p.reset()
         self._free_w: deque[float | None] = deque(maxlen=self._settle_steps)  # rev speeds
-
-    def push_drum(self, t_s: float, v_mps: float) -> None:
-        """A plausible drum-speed sample."""
-        self.drum.push(t_s, v_mps)
 
     def check(
         self,
@@ -88,7 +85,7 @@ class WheelDrumCheck:
     def _free_rolling(self, t_s: float, now: int, rev: tuple[float, int, int] | None) -> int:
         """A free-rolling wheel runs at the drum's speed (module docstring)."""
         cfg = self.cfg
-        if rev is None or len(self._free_p) < self._settle_steps:
+        if rev is None or self._free_p.size < self._settle_steps:
             return F.NONE
         p_hi = self._free_p.max
         w0, w1 = self._free_w[0], self._free_w[-1]

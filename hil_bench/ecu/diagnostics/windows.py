@@ -31,6 +31,7 @@ class SlidingMax:
         self._seq: deque[int] = deque()  # push numbers of the candidates, oldest first
         self._val: deque[float] = deque()  # their values, strictly decreasing
         self._pushed = 0
+        self.size = 0  #: how many values the window holds (at most ``n``)
 
     def push(self, value: float) -> None:
         seq, val = self._seq, self._val
@@ -40,13 +41,11 @@ class SlidingMax:
         seq.append(self._pushed)
         val.append(value)
         self._pushed += 1
-        if seq[0] <= self._pushed - 1 - self.n:  # the front left the window
+        if self.size < self.n:
+            self.size += 1
+        elif seq[0] <= self._pushed - 1 - self.n:  # the front left the window
             seq.popleft()
             val.popleft()
-
-    def __len__(self) -> int:
-        """How many values the window holds (at most ``n``)."""
-        return min(self._pushed, self.n)
 
     @property
     def max(self) -> float:
