@@ -118,6 +118,7 @@ class EncoderMonitor:
             cfg.edge_angle_error_max_rad + cfg.harmonic_error_max_rad
         )
         self._spacing: dict[int, float] = {}  # spacing_error(n), memoised: n takes few values
+        self._three_spacings_lo = 3 * self.dtheta * (1 - self.spacing_error(3))  # 3Δθ(1 − δ₃)
         self.reset()
 
     def reset(self) -> None:
@@ -162,9 +163,11 @@ class EncoderMonitor:
         lengthened within the bounds (a glitch next to an edge) cannot make the next clean
         interval look wrong."""
         slow = fast = True
+        recent_span, recent, decel_any = dyn.recent_span_s, dyn.decel_recent, dyn.decel_any
         for ref in refs:
             span = signed_diff(new.b, ref.a, TIMER_BITS) * self.tick_s
-            slow &= new.hi < ref.lo - dyn.decel_max(span) * span
+            decel = recent if span <= recent_span else decel_any  # dyn.decel_max(span)
+            slow &= new.hi < ref.lo - decel * span
             fast &= new.lo > ref.hi + dyn.accel_max * span
         return -1 if slow else 1 if fast else 0
 
@@ -239,7 +242,7 @@ class EncoderMonitor:
               + signed_diff(t1, t0, TIMER_BITS)) * tick  # fmt: skip
         span = signed_diff(t3, t0, TIMER_BITS) * tick
         accel = max(dyn.decel_max(span), dyn.accel_max)
-        w = 3 * self.dtheta * (1 - self.spacing_error(3)) / (span + tick) - accel * span
+        w = self._three_spacings_lo / (span + tick) - accel * span
         if w < _OMEGA_MIN_RADPS:
             return F.NONE
         jerk = dyn.jerk_max(accel, cfg.radius_m * w)
