@@ -198,6 +198,8 @@ class Ecu:
             theta_d=sa.theta_d,
             pressure_cmd_bar=cmd_bar,
             abs_phase=phase,
+            # the edge sequencer's ratio test also sees missed edges below the diagnostics'
+            # worst-case bounds (low speed, high pressure): its verdict counts as EDGE_GAP
             fault_flags=diagnosis.flag_bits | (_EDGE_GAP if wheel.edge_fault else 0),
         )
         return command, estimates

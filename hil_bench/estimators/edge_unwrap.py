@@ -27,9 +27,11 @@ dropped and reported.
 
 How a raw edge follows the previous one (:func:`classify_step`: forward, reordered, duplicate,
 backwards, no step) is decided here once, for the sequencer and for the ECU's encoder
-diagnostics alike; the wrap arithmetic is :mod:`hil_bench.clock`'s. The sequencer's ratio test
-serves the index lock only; whether an interval is physically plausible (and which fault flag
-it raises) is the diagnostics' (``hil_bench.ecu.diagnostics.encoder``).
+diagnostics alike; the wrap arithmetic is :mod:`hil_bench.clock`'s. The physical plausibility
+of an interval, with worst-case bounds and a flag per kind, is the diagnostics'
+(``hil_bench.ecu.diagnostics.encoder``); the ratio test here serves the index lock, and its
+verdict (``EdgeCheck.fault``), which the ECU reports as EDGE_GAP, also catches missed edges
+at low speed under high pressure that worst-case bounds must accept.
 
 References: the plausibility test follows common ABS wheel-speed practice (period ratio
 against the previous period).
