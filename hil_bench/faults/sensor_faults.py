@@ -70,7 +70,6 @@ SAMPLE_FAULTS: dict[str, type[SampleFault]] = {
 }
 
 
-
 class SensorFaultInjector:
     """The sensor faults of one run, as a pure seeded step object.
 
