@@ -25,7 +25,7 @@ from hil_bench.estimators.drum_speed import DrumSpeedFilter
 from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveObserver
 from hil_bench.estimators.wheel_speed import WheelSpeedEstimator
 from hil_bench.estimators.xbs_model import PressureRateFilter
-from hil_bench.faults.flags import FaultFlag
+from hil_bench.faults.flags import FLAG_BITS
 from hil_bench.messages import (
     COMMAND_RESOLUTION_BAR,
     TIMER_BITS,
@@ -124,8 +124,9 @@ class Ecu:
         degraded = diagnosis.degraded
         self.wheel_speed.push_edges(edges)
         wheel = self.wheel_speed.estimate(t_s)
-        drum = self.drum_speed.step(_valid(drum_speed, "speed_mps"))
-        p_bar = _valid(pressure, "pressure_bar")
+        v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
+        drum = self.drum_speed.step(v_mps)
+        p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
         if p_bar is not None:
             self._pressure_bar = p_bar
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
@@ -197,10 +198,14 @@ class Ecu:
             theta_d=sa.theta_d,
             pressure_cmd_bar=cmd_bar,
             abs_phase=phase,
-            fault_flags=int(diagnosis.flags) | (FaultFlag.EDGE_GAP if wheel.edge_fault else 0),
+            # the edge sequencer's ratio test also sees missed edges below the diagnostics'
+            # worst-case bounds (low speed, high pressure): its verdict counts as EDGE_GAP
+            fault_flags=diagnosis.flag_bits | (_EDGE_GAP if wheel.edge_fault else 0),
         )
         return command, estimates
 
+
+_EDGE_GAP = FLAG_BITS.EDGE_GAP
 
 #: abs_phase while the ECU overrides the controller with its safe pressure.
 PHASE_FALLBACK = 9
@@ -262,12 +267,6 @@ def _guarded_step(observer: Any, *inputs: Any) -> Any:
         pass
     observer.reset()
     return observer.step(*inputs)
-
-
-def _valid(sample: PressureSample | DrumSpeedSample | None, name: str) -> float | None:
-    if sample is None or not sample.valid:
-        return None
-    return getattr(sample, name)
 
 
 def _quantise_command(pressure_bar: float, max_bar: float) -> float:
