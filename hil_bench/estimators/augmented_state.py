@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hil_bench.estimators import xbs_kernels
 from hil_bench.estimators.switched_adaptive import (
     SwitchedAdaptiveObserver,
     SwitchedAdaptiveParams,
@@ -64,6 +65,8 @@ class AugmentedStateParams:
     xbs0: float = SwitchedAdaptiveParams.xbs0
     dwell_time_s: float = SwitchedAdaptiveParams.dwell_time_s
     min_speed_mps: float = SwitchedAdaptiveParams.min_speed_mps
+    valid_min_speed_mps: float = SwitchedAdaptiveParams.valid_min_speed_mps
+    valid_max_edge_interval_s: float = SwitchedAdaptiveParams.valid_max_edge_interval_s
     lambda_dot: str = SwitchedAdaptiveParams.lambda_dot
     z1_deadzone_mps2: float = SwitchedAdaptiveParams.z1_deadzone_mps2
     max_substeps: int = SwitchedAdaptiveParams.max_substeps
@@ -79,9 +82,14 @@ class AugmentedStateParams:
 
 
 class AugmentedStateObserver(SwitchedAdaptiveObserver):
-    """Switched observer with θ held at the nominal road; same surface as the adaptive one."""
+    """Switched observer with θ held at the nominal road; same surface as the adaptive one.
+
+    Its period is the kernel :func:`hil_bench.estimators.xbs_kernels.as_period`: with Γ = 0, Υ
+    does not act on ŵ, so only the two states ŵ are integrated (Υ stays 0).
+    """
 
     _adapt = False
+    _kernel = staticmethod(xbs_kernels.as_period)
 
     def __init__(self, params: AugmentedStateParams, rig: XbsRig) -> None:
         self.baseline_params = params
@@ -100,6 +108,8 @@ class AugmentedStateObserver(SwitchedAdaptiveObserver):
             xbs0=params.xbs0,
             dwell_time_s=params.dwell_time_s,
             min_speed_mps=params.min_speed_mps,
+            valid_min_speed_mps=params.valid_min_speed_mps,
+            valid_max_edge_interval_s=params.valid_max_edge_interval_s,
             lambda_dot=params.lambda_dot,
             z1_deadzone_mps2=params.z1_deadzone_mps2,
             max_substeps=params.max_substeps,

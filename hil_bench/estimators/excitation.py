@@ -38,7 +38,14 @@ class ExcitationParams:
 
 
 class ExcitationMonitor:
-    """Sliding-window M(t) of ΨᵀΨ; ``push`` once per control period."""
+    """Sliding-window M(t) of ΨᵀΨ; ``push`` once per control period, O(1) per push.
+
+    The three distinct entries of M are running sums: each push adds the new period's ΨᵀΨ·dt
+    and subtracts the one leaving the window. Subtracting does not undo an addition exactly,
+    so the sums are rebuilt from the window's terms once per window length (amortised O(1));
+    the drift is bounded by the rounding of one window's sums — a rank-deficient Ψ still gives
+    λ_min at rounding level (tested against numpy).
+    """
 
     def __init__(self, params: ExcitationParams) -> None:
         self.params = params
@@ -48,36 +55,48 @@ class ExcitationMonitor:
     def reset(self) -> None:
         # ΨᵀΨ·dt per period as its three distinct entries (m11, m12, m22)
         self._terms: deque[tuple[float, float, float]] = deque()
+        self._m11 = self._m12 = self._m22 = 0.0
+        self._until_resum = self._n
 
     def push(self, psi: Matrix2, dt_s: float | None = None) -> None:
         """Add Ψ of one period (``dt_s`` defaults to the configured period)."""
         dt = self.params.period_s if dt_s is None else dt_s
         (p11, p12), (p21, p22) = psi
-        self._terms.append(
-            (
-                (p11 * p11 + p21 * p21) * dt,
-                (p11 * p12 + p21 * p22) * dt,
-                (p12 * p12 + p22 * p22) * dt,
-            )
+        term = (
+            (p11 * p11 + p21 * p21) * dt,
+            (p11 * p12 + p21 * p22) * dt,
+            (p12 * p12 + p22 * p22) * dt,
         )
-        if len(self._terms) > self._n:
-            self._terms.popleft()
+        terms = self._terms
+        terms.append(term)
+        self._m11 += term[0]
+        self._m12 += term[1]
+        self._m22 += term[2]
+        if len(terms) > self._n:
+            old = terms.popleft()
+            self._m11 -= old[0]
+            self._m12 -= old[1]
+            self._m22 -= old[2]
+        self._until_resum -= 1
+        if self._until_resum <= 0:  # rebuild the sums: no drift from running subtractions
+            self._until_resum = self._n
+            m11 = m12 = m22 = 0.0
+            for a, b, c in terms:
+                m11 += a
+                m12 += b
+                m22 += c
+            self._m11, self._m12, self._m22 = m11, m12, m22
 
     def matrix(self) -> Matrix2:
-        """M(t) over the last window (summed afresh: no drift from running subtractions)."""
-        m11 = m12 = m22 = 0.0
-        for a, b, c in self._terms:
-            m11 += a
-            m12 += b
-            m22 += c
-        return ((m11, m12), (m12, m22))
+        """M(t) = Σ ΨᵀΨ·dt over the last window (rectangle rule of ∫_{t−T}^{t} ΨᵀΨ dτ)."""
+        return ((self._m11, self._m12), (self._m12, self._m22))
 
     def eigenvalues(self) -> tuple[float, float]:
-        """(λ_min, λ_max) of M(t)."""
-        (m11, m12), (_, m22) = self.matrix()
+        """(λ_min, λ_max) of M(t), closed form for a symmetric 2×2 (λ_min clamped at 0: M ⪰ 0)."""
+        m11, m12, m22 = self._m11, self._m12, self._m22
         mean = (m11 + m22) / 2
         radius = math.hypot((m11 - m22) / 2, m12)
-        return (mean - radius, mean + radius)
+        return (max(mean - radius, 0.0), mean + radius)
 
     @property
     def full(self) -> bool:

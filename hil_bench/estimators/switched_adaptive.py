@@ -61,8 +61,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from hil_bench.estimators.xbs_model import XbsRig, form2_a, form2_b, form2_psi
+from hil_bench.estimators import xbs_kernels
+from hil_bench.estimators.xbs_model import XbsRig
 
 LAMBDA_DOT_MODES = ("slides", "exact")
 
@@ -103,6 +105,12 @@ def complete_and_check_common(params: object) -> None:
         raise ValueError(
             f"min_speed_mps must be > 0 (v_x bounded away from 0), got {p.min_speed_mps!r}"
         )
+    if not (math.isfinite(p.valid_min_speed_mps) and p.valid_min_speed_mps >= 0):
+        raise ValueError(f"valid_min_speed_mps must be >= 0, got {p.valid_min_speed_mps!r}")
+    if not (p.valid_max_edge_interval_s > 0):  # inf allowed: no edge criterion
+        raise ValueError(
+            f"valid_max_edge_interval_s must be > 0, got {p.valid_max_edge_interval_s!r}"
+        )
     if not (math.isfinite(p.z1_deadzone_mps2) and p.z1_deadzone_mps2 >= 0):
         raise ValueError(f"z1_deadzone_mps2 must be >= 0, got {p.z1_deadzone_mps2!r}")
     if p.lambda_dot not in LAMBDA_DOT_MODES:
@@ -139,6 +147,10 @@ class SwitchedAdaptiveParams:
     theta_d_max: float = 50.0
     dwell_time_s: float = 0.001  #: minimal time between two gain switchings
     min_speed_mps: float = 2.0  #: below this drum speed the observer freezes
+    #: valid range of the inputs: below this v_x θ̂ holds and the estimate is flagged not valid
+    valid_min_speed_mps: float = 6.0
+    #: ... and likewise while the encoder's edge period exceeds this (sparse edges)
+    valid_max_edge_interval_s: float = 5.0e-3
     lambda_dot: str = "exact"  #: "exact" ((z1 − λ v̇_x)/v_x) or "slides" (λ̇ ≈ z1/v_x)
     z1_deadzone_mps2: float = 0.0  #: |λ̇ v_x| below this: no innovation, no adaptation
     max_substeps: int = 40  #: cap on RK4 sub-steps per control period (CPU bound)
@@ -179,9 +191,12 @@ class SwitchedAdaptiveParams:
         return ((self.gamma_cc_s3_per_m2, g12), (g12, self.gamma_dd_s3_per_m2))
 
 
-@dataclass(frozen=True)
-class XbsEstimate:
-    """One observer output (SI; θ in the plant's sign convention)."""
+class XbsEstimate(NamedTuple):
+    """One observer output (SI; θ in the plant's sign convention).
+
+    A named tuple rather than a frozen dataclass: one is built per observer and period, and a
+    frozen dataclass costs ~1 µs to construct.
+    """
 
     z1_hat: float  #: estimated wheel acceleration offset ẑ1 = ŵ1, m/s²
     xbs_hat: float  #: estimated XBS ẑ2 = ŵ2 − (ĉ/a) ŵ1
@@ -189,6 +204,10 @@ class XbsEstimate:
     theta_d: float  #: d̂
     gain_branch: int  #: σ, +1 or −1: which gain of (4) is active
     frozen: bool  #: True while v_x < min_speed_mps (state held)
+    #: inside the valid range (v_x ≥ valid_min_speed_mps, edges not sparse), integrated, and
+    #: not the first step after a reset or restart; the viewer hides or marks the rest
+    valid: bool = False
+    adapting: bool = False  #: θ̂ adapted this step (3b) (never for the augmented-state baseline)
 
 
 def _spectral_radius_m(k1: float, k2: float, a: float) -> float:
@@ -199,25 +218,55 @@ def _spectral_radius_m(k1: float, k2: float, a: float) -> float:
     return math.sqrt(-a * k2)  # complex pair: |s|² = product of the roots = −a k2
 
 
+_ZERO_PSI = ((0.0, 0.0), (0.0, 0.0))
+
+
 class SwitchedAdaptiveObserver:
-    """Observer (3a)–(3c) with the switched gain (4); a pure step object (no I/O, no clock)."""
+    """Observer (3a)–(3c) with the switched gain (4); a pure step object (no I/O, no clock).
+
+    The per-period integration is one kernel, :func:`hil_bench.estimators.xbs_kernels.sa_period`
+    (plain floats, numba-compiled when available); this class keeps the state between periods,
+    the switching signal σ with its dwell time, the guards and the inverse change of
+    coordinates.
+    """
 
     #: whether θ̂ adapts (3b); the augmented-state baseline holds it at a nominal road
     _adapt = True
+    #: the per-period kernel (the baseline's integrates ŵ only)
+    _kernel = staticmethod(xbs_kernels.sa_period)
 
     def __init__(self, params: SwitchedAdaptiveParams, rig: XbsRig) -> None:
         self.params = params
         self.rig = rig
-        self._gamma = params.gamma
         g11, g22, g12 = (
             params.gamma_cc_s3_per_m2,
             params.gamma_dd_s3_per_m2,
             params.gamma_cd_s3_per_m2,
         )
+        self._g = (g11, g12, g22)
         self._gamma_max = (g11 + g22) / 2 + math.hypot((g11 - g22) / 2, g12)
         self._rho_m = _spectral_radius_m(params.k1_pos, params.k2_pos, rig.a_mps2)
         self._exact = params.lambda_dot == "exact"
-        self._nu = params.gamma_normalisation_s4_per_m2
+        self._nu = float(params.gamma_normalisation_s4_per_m2)
+        # rig constants of form (2), evaluated once (the properties recompute them)
+        a, b = rig.a_mps2, rig.b_mps2_per_pa
+        self._a = a
+        self._b_neg = -b  # B = (−b, 0)ᵀ
+        self._nba = -b / a  # Ψ₂₁ = −(b/a) u
+        self._box = (
+            float(params.theta_c_min),
+            float(params.theta_c_max),
+            float(params.theta_d_min),
+            float(params.theta_d_max),
+        )
+        self._gains_pos = (float(params.k1_pos), float(params.k2_pos))
+        self._gains_neg = (float(params.k1_neg), float(params.k2_neg))
+        #: the kernel's constant arguments, in its order (xbs_kernels.sa_period)
+        self._constants = (
+            a, self._b_neg, self._nba, float(g11), float(g12), float(g22), self._nu,
+            float(self._gamma_max), float(params.z1_deadzone_mps2), int(params.max_substeps),
+            *self._box,
+        )  # fmt: skip
         self.restarts = 0  #: restarts after a numerical failure, since construction
         self.reset()
 
@@ -227,32 +276,36 @@ class SwitchedAdaptiveObserver:
         """Restart from ẑ1 = z1, XBS = xbs0 and θ̂ = theta0 (default: the params' θ₀), Υ = 0."""
         p = self.params
         c0, d0 = theta0 if theta0 is not None else (p.theta0_c, p.theta0_d)
-        a = self.rig.a_mps2
-        self._w = [z1, p.xbs0 + c0 / a * z1]  # w2 = z2 + (ĉ/a) z1
-        self._theta = [c0, d0]
-        self._ups = [0.0, 0.0, 0.0, 0.0]  # Υ row-major: Υ11, Υ12, Υ21, Υ22
+        z1, c0, d0 = float(z1), float(c0), float(d0)
+        a = self._a
+        # (ŵ1, ŵ2, ĉ, d̂, Υ11, Υ12, Υ21, Υ22, sub-steps), with w2 = z2 + (ĉ/a) z1
+        self._s = (z1, p.xbs0 + c0 / a * z1, c0, d0, 0.0, 0.0, 0.0, 0.0, 0)
         self._y_prev = z1
         self._q_prev = 0.0  # λ v̇_x at the previous instant (exact λ̇ only)
         self._v_prev: float | None = None
         self._branch = 1 if z1 >= 0 else -1
         self._since_switch_s = math.inf
-        self._psi = ((0.0, 0.0), (0.0, 0.0))
+        self._psi_at: tuple[float, float, float] | None = None  # (y, λ̇, u) of the last step
+        self._fresh = True  # no step since the reset: the next estimate is not yet valid
         self.substeps = 0  #: RK4 sub-steps of the last step
         self._last = self._estimate(frozen=True)
 
     @property
     def psi(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Ψ(t, u, y) at the end of the last step (for the excitation monitor)."""
-        return self._psi
+        """Ψ(t, u, y) at the end of the last step (zero while held; for the excitation monitor)."""
+        if self._psi_at is None:
+            return _ZERO_PSI
+        y, lam_dot, u = self._psi_at
+        return ((lam_dot * y, 0.0), (self._nba * u, lam_dot))  # form (2a)
 
     @property
     def upsilon(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        u = self._ups
-        return ((u[0], u[1]), (u[2], u[3]))
+        s = self._s
+        return ((s[4], s[5]), (s[6], s[7]))
 
     @property
     def w_hat(self) -> tuple[float, float]:
-        return (self._w[0], self._w[1])
+        return (self._s[0], self._s[1])
 
     @property
     def last(self) -> XbsEstimate:
@@ -266,163 +319,90 @@ class SwitchedAdaptiveObserver:
         dt_s: float,
         slip: float | None = None,
         vx_dot_mps2: float | None = None,
+        edge_interval_s: float | None = None,
     ) -> XbsEstimate:
         """Advance one control period to the instant of this measurement.
 
         ``z1_mps2`` None means no measurement this period: the observer propagates its model
         with y = ŵ1 (no innovation). ``u_papers`` is the mean pressure rate over the period.
         ``slip`` and ``vx_dot_mps2`` feed the exact λ̇ (``lambda_dot: exact``); when either is
-        missing the step uses the slides' λ̇ ≈ z1/v_x.
+        missing the step uses the slides' λ̇ ≈ z1/v_x. ``edge_interval_s`` is the encoder's
+        current edge period (the ECU's :class:`~hil_bench.estimators.xbs_model.EdgePeriod`);
+        None means unknown, and only v_x then decides the valid range.
         """
         if not (dt_s > 0 and math.isfinite(dt_s)):
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        p = self.params
         measured = z1_mps2 is not None and math.isfinite(z1_mps2)
         q1 = 0.0
         if self._exact and slip is not None and vx_dot_mps2 is not None:
-            q1 = slip * vx_dot_mps2
+            q1 = float(slip * vx_dot_mps2)
             if not math.isfinite(q1):
                 q1 = 0.0
-        if not (math.isfinite(vx_mps) and vx_mps >= self.params.min_speed_mps):
+        self._since_switch_s += dt_s
+        if not (math.isfinite(vx_mps) and vx_mps >= p.min_speed_mps):
             # v_x not bounded away from 0: hold the state (Theorem 1 assumption).
             if measured:
-                self._y_prev = z1_mps2
+                self._y_prev = float(z1_mps2)
             self._q_prev = q1
             self._v_prev = None
-            self._since_switch_s += dt_s
+            self._psi_at = None
+            self._fresh = False
             self._last = self._estimate(frozen=True)
             return self._last
-        y1 = z1_mps2 if measured else self._w[0]
-        y0 = self._y_prev if measured else self._w[0]
+        vx_mps = float(vx_mps)
+        # the valid range of the inputs (sparse edges or low speed: z1 is poor and |λ̇| large):
+        # outside it θ̂ holds (Γ(t) = 0) and the estimate is flagged not valid
+        trusted = vx_mps >= p.valid_min_speed_mps and (
+            edge_interval_s is None or edge_interval_s <= p.valid_max_edge_interval_s
+        )
+        s = self._s
+        y1 = float(z1_mps2) if measured else s[0]
+        y0 = self._y_prev if measured else s[0]
         q0 = self._q_prev
         v0 = self._v_prev if self._v_prev is not None else vx_mps
-        self._update_branch(y1 - q1, dt_s)
-        k1, k2 = self._gains()
-        if not math.isfinite(u_papers):
-            u_papers = 0.0
-        inputs = (dt_s, y0, y1, q0, q1, v0, vx_mps, u_papers, k1, k2, measured)
+        # σ of (4) with a minimal dwell time: switch only if τ_D has passed since the last one
+        lam_dot_v = y1 - q1
+        wanted = self._branch if lam_dot_v == 0 else (1 if lam_dot_v > 0 else -1)
+        if wanted != self._branch and self._since_switch_s >= p.dwell_time_s:
+            self._branch = wanted
+            self._since_switch_s = 0.0
+        k1, k2 = self._gains_pos if self._branch > 0 else self._gains_neg
+        u_papers = float(u_papers) if math.isfinite(u_papers) else 0.0
         rate_y = max(abs(y0 - q0), abs(y1 - q1)) / min(v0, vx_mps) * self._rho_m
-        state = [*self._w, *self._theta, *self._ups]
-        p = self.params
-        t, n = 0.0, 0
-        while t < dt_s:
-            # h·ρ ≤ 1 with ρ from the current Υ (it can grow fast within a period)
-            ups2 = state[4] ** 2 + state[5] ** 2
-            rho = rate_y + (
-                self._gamma_max * ups2 / (1.0 + self._nu * ups2) if self._adapt else 0.0
-            )
-            h = dt_s - t
-            if rho * h > 1.0 and n < p.max_substeps - 1:
-                h = 1.0 / rho
-            state = self._rk4(state, t, h, inputs)
-            # projection of θ̂ on its box (a standard robustness modification of (3b))
-            state[2] = min(p.theta_c_max, max(p.theta_c_min, state[2]))
-            state[3] = min(p.theta_d_max, max(p.theta_d_min, state[3]))
-            t = dt_s if h == dt_s - t else t + h
-            n += 1
-        self.substeps = n
-        if not all(math.isfinite(x) for x in state):
+        adapt = self._adapt and trusted
+        r = self._kernel(
+            s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
+            float(dt_s), y0, y1, q0, q1, v0, vx_mps, u_papers, k1, k2, measured, adapt, rate_y,
+            *self._constants,
+        )  # fmt: skip
+        self.substeps = r[8]
+        # one sum is non-finite iff an entry is (or it overflows: a diverged state too)
+        if not math.isfinite(sum(r)):
             # numerical failure (a burst of implausible inputs): restart from the measurement
             self.restarts += 1
             self.reset(y1)
             return self._last
-        self._w = state[0:2]
-        self._theta = state[2:4]  # unchanged when not adapting (dθ̂/dt = 0)
-        self._ups = state[4:8]
+        self._s = r  # (ŵ1, ŵ2, ĉ, d̂, Υ11, Υ12, Υ21, Υ22, sub-steps)
         self._y_prev, self._q_prev, self._v_prev = y1, q1, vx_mps
-        self._psi = form2_psi(y1, (y1 - q1) / vx_mps, u_papers, self.rig)
-        self._last = self._estimate(frozen=False)
+        self._psi_at = (y1, (y1 - q1) / vx_mps, u_papers)
+        w1, w2, c, d = r[0], r[1], r[2], r[3]
+        self._last = XbsEstimate(
+            w1,
+            w2 - c / self._a * w1,  # slides: inverse change of coordinates ẑ2 = ŵ2 − (ĉ/a) ŵ1
+            c,
+            d,
+            self._branch,
+            False,
+            trusted and not self._fresh,
+            adapt and measured,
+        )
+        self._fresh = False
         return self._last
 
     # -- internals -------------------------------------------------------------------------------
 
-    def _update_branch(self, lam_dot_v: float, dt_s: float) -> None:
-        """σ of (4) with a minimal dwell time: switch only if τ_D has passed since the last one."""
-        self._since_switch_s += dt_s
-        wanted = self._branch if lam_dot_v == 0 else (1 if lam_dot_v > 0 else -1)
-        if wanted != self._branch and self._since_switch_s >= self.params.dwell_time_s:
-            self._branch = wanted
-            self._since_switch_s = 0.0
-
-    def _gains(self) -> tuple[float, float]:
-        p = self.params
-        return (p.k1_pos, p.k2_pos) if self._branch > 0 else (p.k1_neg, p.k2_neg)
-
     def _estimate(self, frozen: bool) -> XbsEstimate:
-        w1, w2 = self._w
-        c, d = self._theta
-        return XbsEstimate(
-            z1_hat=w1,
-            xbs_hat=w2 - c / self.rig.a_mps2 * w1,  # slides: inverse change of coordinates
-            theta_c=c,
-            theta_d=d,
-            gain_branch=self._branch,
-            frozen=frozen,
-        )
-
-    def _rhs(
-        self,
-        s: list[float],
-        y: float,
-        q: float,
-        v: float,
-        u: float,
-        k1: float,
-        k2: float,
-        measured: bool,
-    ) -> list[float]:
-        """Right-hand side of (3a)–(3c) for the state s = (ŵ, θ̂, Υ)."""
-        w1, w2, c, d, u11, u12, u21, u22 = s
-        if not measured:
-            y = w1  # no measurement: the model runs on its own output, no innovation
-        lam_dot = (y - q) / v  # the slides' w1/v_x (q = 0), or the exact λ̇
-        if abs(lam_dot * v) < self.params.z1_deadzone_mps2:
-            lam_dot = 0.0  # dead zone: nothing to learn from, predict with λ̇ = 0
-            measured = False
-        A = form2_a(lam_dot, self.rig)
-        B = form2_b(self.rig)
-        P = form2_psi(y, lam_dot, u, self.rig)
-        K1, K2 = lam_dot * k1, lam_dot * k2  # slides eq. (4)
-        e = y - w1 if measured else 0.0  # y − C ŵ
-        if self._adapt and measured:
-            (g11, g12), (_, g22) = self._gamma
-            if self._nu:  # normalised adaptation: the same Γ(t) in (3a) and (3b)
-                m2 = 1.0 + self._nu * (u11 * u11 + u12 * u12)
-                g11, g12, g22 = g11 / m2, g12 / m2, g22 / m2
-            # Γ Υᵀ Cᵀ: Υᵀ Cᵀ is the first row of Υ.
-            gt1 = g11 * u11 + g12 * u12
-            gt2 = g12 * u11 + g22 * u12
-            inj1 = u11 * gt1 + u12 * gt2  # (Υ Γ Υᵀ Cᵀ)_1
-            inj2 = u21 * gt1 + u22 * gt2  # (Υ Γ Υᵀ Cᵀ)_2
-            dc, dd = gt1 * e, gt2 * e  # slides eq. (3b)
-        else:
-            inj1 = inj2 = dc = dd = 0.0
-        # slides eq. (3a)
-        dw1 = A[0][1] * w2 + B[0] * u + P[0][0] * c + P[0][1] * d + (K1 + inj1) * e
-        dw2 = B[1] * u + P[1][0] * c + P[1][1] * d + (K2 + inj2) * e
-        # slides eq. (3c): (A − K C) Υ + Ψ, with A − K C = [[−K1, A12], [−K2, 0]]
-        a12 = A[0][1]
-        du11 = -K1 * u11 + a12 * u21 + P[0][0]
-        du12 = -K1 * u12 + a12 * u22 + P[0][1]
-        du21 = -K2 * u11 + P[1][0]
-        du22 = -K2 * u12 + P[1][1]
-        return [dw1, dw2, dc, dd, du11, du12, du21, du22]
-
-    def _rk4(self, s: list[float], t0: float, h: float, inputs: tuple) -> list[float]:
-        """One classical RK4 step of (3) on [t0, t0 + h] ⊂ [0, dt]; y, q, v linear in time."""
-        dt, y0, y1, q0, q1, v0, v1, u, k1, k2, measured = inputs
-
-        def f(state: list[float], t: float) -> list[float]:
-            r = t / dt
-            y = y0 + (y1 - y0) * r
-            q = q0 + (q1 - q0) * r
-            v = v0 + (v1 - v0) * r
-            return self._rhs(state, y, q, v, u, k1, k2, measured)
-
-        f1 = f(s, t0)
-        f2 = f([x + h / 2 * k for x, k in zip(s, f1, strict=True)], t0 + h / 2)
-        f3 = f([x + h / 2 * k for x, k in zip(s, f2, strict=True)], t0 + h / 2)
-        f4 = f([x + h * k for x, k in zip(s, f3, strict=True)], t0 + h)
-        return [
-            x + h / 6 * (a + 2 * b + 2 * c + d)
-            for x, a, b, c, d in zip(s, f1, f2, f3, f4, strict=True)
-        ]
+        """The estimate of a step that did not integrate (reset, held below min_speed_mps)."""
+        w1, w2, c, d = self._s[:4]
+        return XbsEstimate(w1, w2 - c / self._a * w1, c, d, self._branch, frozen, False, False)

@@ -47,6 +47,7 @@ L. Nielsen, Automotive Control Systems (2000), for the Burckhardt model.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -229,3 +230,46 @@ class PressureRateFilter:
         k = dt_s / (self.time_constant_s + dt_s)
         self._rate_papers += k * (raw - self._rate_papers)
         return self._rate_papers
+
+
+class Stamped(Protocol):
+    """Anything with a capture-timer timestamp (e.g. :class:`hil_bench.messages.EncoderEdge`)."""
+
+    @property
+    def t_ticks(self) -> int: ...
+
+
+class EdgePeriod:
+    """The encoder's current edge period, for the observers' valid range (sparse edges).
+
+    The larger of the last edge-to-edge interval and the time since the last edge at the
+    control instant: the first says how sparse the edges are (the wheel-acceleration fit sees
+    few edges per window and z1 is poor), the second grows through a gap or a stop, so the
+    period is never under-estimated while no edge comes. ``inf`` before the second edge.
+    Timestamps are capture-timer ticks (``timer_bits`` wide; differences are taken modulo the
+    wrap, as the hardware counts).
+    """
+
+    def __init__(self, timer_tick_s: float, timer_bits: int = 32) -> None:
+        if not (math.isfinite(timer_tick_s) and timer_tick_s > 0):
+            raise ValueError(f"timer_tick_s must be > 0, got {timer_tick_s!r}")
+        self.timer_tick_s = timer_tick_s
+        self._mask = (1 << timer_bits) - 1
+        self.reset()
+
+    def reset(self) -> None:
+        self._last_ticks: int | None = None
+        self._interval_s = math.inf
+
+    def step(self, edges: Sequence[Stamped], now_ticks: int) -> float:
+        """Feed this period's edges (in order, with ``t_ticks``); the edge period now, s."""
+        if edges:
+            last = edges[-1].t_ticks
+            prev = edges[-2].t_ticks if len(edges) >= 2 else self._last_ticks
+            if prev is not None:
+                self._interval_s = ((last - prev) & self._mask) * self.timer_tick_s
+            self._last_ticks = last
+        if self._last_ticks is None:
+            return math.inf
+        since_s = ((now_ticks - self._last_ticks) & self._mask) * self.timer_tick_s
+        return max(self._interval_s, since_s)
