@@ -102,6 +102,13 @@ class EcuEstimates:
     pressure_cmd_bar: float
     abs_phase: int  #: controller phase (0 = inactive; controller-specific meaning otherwise)
     fault_flags: int = 0  #: bit set of detected faults (see hil_bench.faults)
+    #: eigenvalues of the PE matrix M(t) = ∫_{t−T}^{t} ΨᵀΨ dτ of the switched adaptive observer
+    pe_eig_min: float = 0.0
+    pe_eig_max: float = 0.0
+    #: the observer's estimate is inside its valid range (speed, edge period; not held, not
+    #: just reset or restarted): the viewer hides or marks the rest
+    xbs_switched_adaptive_valid: bool = False
+    xbs_augmented_state_valid: bool = False
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,9 +22,10 @@ from hil_bench.control.base import ControlInput, Controller
 from hil_bench.ecu.diagnostics import EcuDiagnostics
 from hil_bench.estimators.augmented_state import AugmentedStateObserver
 from hil_bench.estimators.drum_speed import DrumSpeedFilter
+from hil_bench.estimators.excitation import ExcitationMonitor, ExcitationParams
 from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveObserver
 from hil_bench.estimators.wheel_speed import WheelSpeedEstimator
-from hil_bench.estimators.xbs_model import PressureRateFilter
+from hil_bench.estimators.xbs_model import EdgePeriod, PressureRateFilter
 from hil_bench.faults.flags import FaultFlag
 from hil_bench.messages import (
     COMMAND_RESOLUTION_BAR,
@@ -65,6 +66,7 @@ class Ecu:
         augmented_state: AugmentedStateObserver,
         controller: Controller,
         diagnostics: EcuDiagnostics,
+        excitation: ExcitationMonitor | None = None,
     ) -> None:
         self.setup = setup
         self.wheel_speed = wheel_speed
@@ -74,6 +76,12 @@ class Ecu:
         self.augmented_state = augmented_state
         self.controller = controller
         self.diagnostics = diagnostics
+        #: persistency of excitation of the switched adaptive observer (slides: eig M(t))
+        self.excitation = excitation or ExcitationMonitor(
+            ExcitationParams(period_s=setup.control_period_s)
+        )
+        #: the encoder's edge period, for the observers' valid range
+        self.edge_period = EdgePeriod(setup.timer_tick_s, TIMER_BITS)
         #: increments of the link's E2E counters since the last step (set by the ECU node)
         self.link_events: Mapping[str, int] | None = None
         self.reset()
@@ -87,6 +95,8 @@ class Ecu:
             self.augmented_state,
             self.controller,
             self.diagnostics,
+            self.excitation,
+            self.edge_period,
         ):
             part.reset()
         self._clock = TickUnwrapper(TIMER_BITS)
@@ -139,14 +149,18 @@ class Ecu:
             self.augmented_state.reset()
         # exact slip rate λ̇ = (z1 − λ v̇_x)/v_x needs the slip: from the ECU's own ω̂ and v_x
         slip = (s.radius_m * wheel.omega_radps - vx) / vx if vx > 0 else None
-        obs_in = (z1_in, u_pa_per_s, vx, dt, slip, drum.vx_dot_mps2)
+        edge_period_s = self.edge_period.step(edges, period_end.t_ticks)
+        obs_in = (z1_in, u_pa_per_s, vx, dt, slip, drum.vx_dot_mps2, edge_period_s)
         if degraded.freeze_observers and self._sa is not None:
             # frozen: hold the last estimates; integrating the untrusted u and v_x would drift
-            sa, aug = self._sa, self._aug
+            sa, aug = self._sa._replace(valid=False), self._aug._replace(valid=False)
+            self.excitation.push(_NO_EXCITATION)
         else:
             sa = _guarded_step(self.switched_adaptive, *obs_in)
             aug = _guarded_step(self.augmented_state, *obs_in)
+            self.excitation.push(self.switched_adaptive.psi)
         self._sa, self._aug = sa, aug
+        pe_eig_min, pe_eig_max = self.excitation.eigenvalues()
 
         braking = t_s >= s.braking_start_s and vx >= s.stop_speed_mps
         if self.setup.use_true_signals and truth is not None:
@@ -198,9 +212,16 @@ class Ecu:
             pressure_cmd_bar=cmd_bar,
             abs_phase=phase,
             fault_flags=int(diagnosis.flags) | (FaultFlag.EDGE_GAP if wheel.edge_fault else 0),
+            pe_eig_min=pe_eig_min,
+            pe_eig_max=pe_eig_max,
+            xbs_switched_adaptive_valid=sa.valid,
+            xbs_augmented_state_valid=aug.valid,
         )
         return command, estimates
 
+
+#: Ψ of a period in which the observers did not run (held): no excitation.
+_NO_EXCITATION = ((0.0, 0.0), (0.0, 0.0))
 
 #: abs_phase while the ECU overrides the controller with its safe pressure.
 PHASE_FALLBACK = 9

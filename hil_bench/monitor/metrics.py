@@ -104,3 +104,29 @@ def rmse(estimate: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float | N
     err = (estimate - truth)[mask]
     err = err[np.isfinite(err)]
     return float(np.sqrt(np.mean(err * err))) if err.size else None
+
+
+def mid_stop_window(
+    t_s: np.ndarray, vx_mps: np.ndarray, *, onset_s: float, stop_speed_mps: float
+) -> tuple[float, float] | None:
+    """The middle half of the braking window: [t0 + D/4, t0 + 3D/4], D = t1 − t0.
+
+    The braking window runs from the brake onset t0 to the last sample before v_x falls below
+    the stop speed (t1), as in :func:`stop_metrics`. Away from its start (the observers'
+    transient) and its end (low speed, sparse edges), it is where θ̂ is meant to have
+    converged. None when the run never brakes above the stop speed.
+    """
+    active = (t_s >= onset_s) & (vx_mps >= stop_speed_mps)
+    if not active.any():
+        return None
+    first = int(np.argmax(active))
+    below = np.nonzero((t_s >= onset_s) & (vx_mps < stop_speed_mps))[0]
+    last = int(below[0]) - 1 if below.size else len(t_s) - 1
+    t0, t1 = float(t_s[first]), float(t_s[max(last, first)])
+    return (t0 + (t1 - t0) / 4, t0 + 3 * (t1 - t0) / 4)
+
+
+def window_mean(t_s: np.ndarray, values: np.ndarray, window: tuple[float, float]) -> float | None:
+    """Mean of the finite ``values`` with t in the closed ``window``; None if there are none."""
+    inside = (t_s >= window[0]) & (t_s <= window[1]) & np.isfinite(values)
+    return float(np.mean(values[inside])) if inside.any() else None

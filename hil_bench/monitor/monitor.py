@@ -105,6 +105,10 @@ class Monitor:
             "theta_c": raw["ecu.theta_c"],
             "theta_d": raw["ecu.theta_d"],
             "fault_flags": raw["ecu.fault_flags"],
+            "pe_eig_min": raw["ecu.pe_eig_min"],
+            "pe_eig_max": raw["ecu.pe_eig_max"],
+            "xbs_switched_adaptive_valid": raw["ecu.xbs_switched_adaptive_valid"],
+            "xbs_augmented_state_valid": raw["ecu.xbs_augmented_state_valid"],
         }
         return {
             "truth": truth
@@ -156,7 +160,7 @@ class Monitor:
         if self.link_stats:
             stats = sum_link_stats(self.link_stats.values()) | {"injected": self.injected}
             context = replace(context, transport_stats=stats)
-        summary = build_summary(context, raw, mu_peak, oracle, theta_true)
+        summary = build_summary(context, raw, mu_peak, oracle, theta_true, s.theta_true_at)
         sim_s = float(truth["t_s"][-1]) if len(truth["t_s"]) else 0.0
         if summary["timing"]["realtime_factor"] is None and wall_s > 0:
             summary["timing"]["realtime_factor"] = sim_s / wall_s

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
 from hil_bench.monitor.checks import evaluate_checks
-from hil_bench.monitor.metrics import rmse, stop_metrics
+from hil_bench.monitor.metrics import mid_stop_window, rmse, stop_metrics, window_mean
 
 #: Estimation errors are taken after this warm-up (the time-stamping window and the
 #: compensation's adaptation need a few revolutions; the observers need excitation).
@@ -57,6 +57,7 @@ def build_summary(
     mu_peak: np.ndarray,
     xbs_extra: Mapping[str, np.ndarray],
     theta_true: tuple[float, float] | None,
+    theta_true_at: Callable[[float], tuple[float, float]] | None = None,
 ) -> dict[str, Any]:
     """Assemble summary.json; ``xbs_extra`` holds further XBS estimate columns by observer name.
 
@@ -108,6 +109,7 @@ def build_summary(
         "xbs_rmse": xbs_rmse,
         "theta_final": theta_final,
         "theta_true": list(theta_true) if theta_true is not None else None,
+        **_theta_mid_stop(ctx, cols, theta_true_at),
         "warmup_s": {"speed": SPEED_WARMUP_S, "xbs_after_onset": XBS_WARMUP_S},
     }
     summary: dict[str, Any] = {
@@ -125,3 +127,31 @@ def build_summary(
     summary["checks"] = evaluate_checks(ctx.checks, summary)
     summary["passed"] = all(c["passed"] for c in summary["checks"])
     return summary
+
+
+def _theta_mid_stop(
+    ctx: RunContext,
+    cols: Mapping[str, np.ndarray],
+    theta_true_at: Callable[[float], tuple[float, float]] | None,
+) -> dict[str, Any]:
+    """θ̂ of the switched adaptive observer averaged over the middle half of the braking window
+    (:func:`~hil_bench.monitor.metrics.mid_stop_window`), beside θ_true averaged the same way:
+    ``theta_mid_stop``, ``theta_true_mid_stop`` ([c, d], plant convention) and
+    ``theta_mid_stop_window_s`` ([from, to]); null where the run does not brake."""
+    out: dict[str, Any] = dict.fromkeys(
+        ("theta_mid_stop", "theta_true_mid_stop", "theta_mid_stop_window_s")
+    )
+    t = cols["truth.t_s"]
+    window = None
+    if ctx.braking and len(t):
+        window = mid_stop_window(
+            t, cols["truth.vx_mps"], onset_s=ctx.onset_s, stop_speed_mps=ctx.stop_speed_mps
+        )
+    if window is None:
+        return out
+    out["theta_mid_stop_window_s"] = list(window)
+    out["theta_mid_stop"] = [window_mean(t, cols[f"ecu.theta_{k}"], window) for k in "cd"]
+    if theta_true_at is not None:
+        true = np.array([theta_true_at(float(x)) for x in t]).reshape(-1, 2)
+        out["theta_true_mid_stop"] = [window_mean(t, true[:, k], window) for k in (0, 1)]
+    return out

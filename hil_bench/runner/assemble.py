@@ -15,6 +15,7 @@ from hil_bench.ecu.diagnostics import DiagnosticsConfig, EcuDiagnostics
 from hil_bench.ecu.ecu import Ecu, EcuSetup
 from hil_bench.estimators.augmented_state import AugmentedStateObserver
 from hil_bench.estimators.drum_speed import DrumSpeedFilter, DrumSpeedParams
+from hil_bench.estimators.excitation import ExcitationMonitor
 from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveObserver
 from hil_bench.estimators.wheel_speed import WheelSpeedEstimator
 from hil_bench.estimators.xbs_model import PressureRateFilter, XbsRig, theta_true
@@ -28,7 +29,7 @@ from hil_bench.plant.plant import Plant, PlantParams
 from hil_bench.plant.presets import plant_params_from_dict
 from hil_bench.plant.tyre import peak_mu
 from hil_bench.runner.controllers import build_controller
-from hil_bench.scenario.params import observer_params, wheel_speed_params
+from hil_bench.scenario.params import excitation_params, observer_params, wheel_speed_params
 from hil_bench.scenario.schema import Scenario
 
 #: Plant time after the stop (v_x below the stop speed) that a braking run goes on for, so the
@@ -128,6 +129,7 @@ def build_ecu(scenario: Scenario) -> Ecu:
         EcuDiagnostics(
             rig.encoder.teeth, rig.encoder.timer_tick_s, period, diagnostics_config(scenario)
         ),
+        ExcitationMonitor(excitation_params(scenario)),
     )
 
 

@@ -72,11 +72,21 @@ def observer_params(scenario: Scenario) -> tuple[Any, Any]:
 
     section = dict(scenario.ecu.xbs_observer)
     augmented = section.pop("augmented_state", {})
+    section.pop("excitation", None)  # excitation_params
     file = _file(scenario)
     return (
         parse_section(SwitchedAdaptiveParams, section, file, "ecu.xbs_observer"),
         parse_section(AugmentedStateParams, augmented, file, "ecu.xbs_observer.augmented_state"),
     )
+
+
+def excitation_params(scenario: Scenario) -> Any:
+    """``ecu.xbs_observer.excitation``: the PE monitor's window (the period is the control's)."""
+    from hil_bench.estimators.excitation import ExcitationParams
+
+    derived = {"period_s": 1.0 / scenario.controller.rate_hz}
+    section = _fill(ExcitationParams, derived, scenario.ecu.xbs_observer.get("excitation", {}))
+    return parse_section(ExcitationParams, section, _file(scenario), "ecu.xbs_observer.excitation")
 
 
 def controller_params(scenario: Scenario) -> Any:
@@ -118,5 +128,6 @@ def check_params(scenario: Scenario) -> None:
     """Build every parameter set once: the first bad key raises InputError (exit code 2)."""
     wheel_speed_params(scenario)
     observer_params(scenario)
+    excitation_params(scenario)
     controller_params(scenario)
     check_process_faults(scenario)
