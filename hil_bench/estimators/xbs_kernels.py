@@ -244,3 +244,12 @@ if _jit_enabled():
         sa_period = njit(cache=True)(sa_period)
         as_period = njit(cache=True)(as_period)
         COMPILED = True
+        # Load (or compile) the machine code now, at import: the first call would otherwise do
+        # it inside the first control period (≈ 0.3–2 s: a lockstep plant gives up on a
+        # command after 2 s). One period of each kernel on neutral inputs.
+        _neutral = (0.0, 25.0, 40.0, 10.0, 0.0, 0.0, 0.0, 0.0,
+                    1e-3, 0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 150.0, -10.0, True, True, 0.0,
+                    225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40,
+                    2.0, 400.0, 0.0, 50.0)  # fmt: skip
+        sa_period(*_neutral)
+        as_period(*_neutral)
