@@ -89,7 +89,7 @@ class AugmentedStateObserver(SwitchedAdaptiveObserver):
     """
 
     _adapt = False
-    _kernel = staticmethod(xbs_kernels.as_period)
+    _kernel = staticmethod(xbs_kernels.as_step)
 
     def __init__(self, params: AugmentedStateParams, rig: XbsRig) -> None:
         self.baseline_params = params

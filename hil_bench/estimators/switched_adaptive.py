@@ -63,7 +63,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+
 from hil_bench.estimators import xbs_kernels
+from hil_bench.estimators import xbs_kernels as kern
 from hil_bench.estimators.xbs_model import XbsRig
 
 LAMBDA_DOT_MODES = ("slides", "exact")
@@ -224,16 +227,18 @@ _ZERO_PSI = ((0.0, 0.0), (0.0, 0.0))
 class SwitchedAdaptiveObserver:
     """Observer (3a)–(3c) with the switched gain (4); a pure step object (no I/O, no clock).
 
-    The per-period integration is one kernel, :func:`hil_bench.estimators.xbs_kernels.sa_period`
-    (plain floats, numba-compiled when available); this class keeps the state between periods,
-    the switching signal σ with its dwell time, the guards and the inverse change of
-    coordinates.
+    One control period is one kernel call, :func:`hil_bench.estimators.xbs_kernels.sa_step`
+    (σ with its dwell time, the RK4 sub-steps of (3), the projection, the inverse change of
+    coordinates; plain floats, numba-compiled when available). The state between periods lives
+    in the kernel's vector ``x`` (layout ``xbs_kernels.X_*``); this class checks the inputs,
+    holds the state below ``min_speed_mps``, decides the valid range, and restarts on a
+    numerical failure.
     """
 
     #: whether θ̂ adapts (3b); the augmented-state baseline holds it at a nominal road
     _adapt = True
     #: the per-period kernel (the baseline's integrates ŵ only)
-    _kernel = staticmethod(xbs_kernels.sa_period)
+    _kernel = staticmethod(xbs_kernels.sa_step)
 
     def __init__(self, params: SwitchedAdaptiveParams, rig: XbsRig) -> None:
         self.params = params
@@ -243,30 +248,41 @@ class SwitchedAdaptiveObserver:
             params.gamma_dd_s3_per_m2,
             params.gamma_cd_s3_per_m2,
         )
-        self._g = (g11, g12, g22)
-        self._gamma_max = (g11 + g22) / 2 + math.hypot((g11 - g22) / 2, g12)
-        self._rho_m = _spectral_radius_m(params.k1_pos, params.k2_pos, rig.a_mps2)
-        self._exact = params.lambda_dot == "exact"
-        self._nu = float(params.gamma_normalisation_s4_per_m2)
-        # rig constants of form (2), evaluated once (the properties recompute them)
-        a, b = rig.a_mps2, rig.b_mps2_per_pa
+        gamma_max = (g11 + g22) / 2 + math.hypot((g11 - g22) / 2, g12)
+        a, b = rig.a_mps2, rig.b_mps2_per_pa  # form (2), evaluated once
         self._a = a
-        self._b_neg = -b  # B = (−b, 0)ᵀ
         self._nba = -b / a  # Ψ₂₁ = −(b/a) u
-        self._box = (
-            float(params.theta_c_min),
-            float(params.theta_c_max),
-            float(params.theta_d_min),
-            float(params.theta_d_max),
-        )
-        self._gains_pos = (float(params.k1_pos), float(params.k2_pos))
-        self._gains_neg = (float(params.k1_neg), float(params.k2_neg))
-        #: the kernel's constant arguments, in its order (xbs_kernels.sa_period)
-        self._constants = (
-            a, self._b_neg, self._nba, float(g11), float(g12), float(g22), self._nu,
-            float(self._gamma_max), float(params.z1_deadzone_mps2), int(params.max_substeps),
-            *self._box,
-        )  # fmt: skip
+        self._exact = params.lambda_dot == "exact"
+        self._min_speed = params.min_speed_mps
+        self._valid_speed = params.valid_min_speed_mps
+        self._valid_edge = params.valid_max_edge_interval_s
+        constants = [0.0] * xbs_kernels.K_SIZE
+        for index, value in (
+            (kern.K_A, a),
+            (kern.K_B_NEG, -b),  # B = (−b, 0)ᵀ
+            (kern.K_NBA, self._nba),
+            (kern.K_G11, g11),
+            (kern.K_G12, g12),
+            (kern.K_G22, g22),
+            (kern.K_NU, params.gamma_normalisation_s4_per_m2),
+            (kern.K_GAMMA_MAX, gamma_max),
+            (kern.K_DEADZONE, params.z1_deadzone_mps2),
+            (kern.K_MAX_SUBSTEPS, params.max_substeps),
+            (kern.K_C_MIN, params.theta_c_min),
+            (kern.K_C_MAX, params.theta_c_max),
+            (kern.K_D_MIN, params.theta_d_min),
+            (kern.K_D_MAX, params.theta_d_max),
+            (kern.K_RHO_M, _spectral_radius_m(params.k1_pos, params.k2_pos, a)),
+            (kern.K_K1_POS, params.k1_pos),
+            (kern.K_K2_POS, params.k2_pos),
+            (kern.K_K1_NEG, params.k1_neg),
+            (kern.K_K2_NEG, params.k2_neg),
+            (kern.K_DWELL, params.dwell_time_s),
+        ):
+            constants[index] = float(value)
+        # numpy for the compiled kernel, plain lists for the Python one (fast either way)
+        self._vector = _array if xbs_kernels.COMPILED else list
+        self._k = self._vector(constants)
         self.restarts = 0  #: restarts after a numerical failure, since construction
         self.reset()
 
@@ -277,15 +293,16 @@ class SwitchedAdaptiveObserver:
         p = self.params
         c0, d0 = theta0 if theta0 is not None else (p.theta0_c, p.theta0_d)
         z1, c0, d0 = float(z1), float(c0), float(d0)
-        a = self._a
-        # (ŵ1, ŵ2, ĉ, d̂, Υ11, Υ12, Υ21, Υ22, sub-steps), with w2 = z2 + (ĉ/a) z1
-        self._s = (z1, p.xbs0 + c0 / a * z1, c0, d0, 0.0, 0.0, 0.0, 0.0, 0)
-        self._y_prev = z1
-        self._q_prev = 0.0  # λ v̇_x at the previous instant (exact λ̇ only)
-        self._v_prev: float | None = None
-        self._branch = 1 if z1 >= 0 else -1
-        self._since_switch_s = math.inf
-        self._psi_at: tuple[float, float, float] | None = None  # (y, λ̇, u) of the last step
+        x = [0.0] * xbs_kernels.X_SIZE
+        x[kern.X_W1], x[kern.X_W2] = z1, p.xbs0 + c0 / self._a * z1  # w2 = z2 + (ĉ/a) z1
+        x[kern.X_C], x[kern.X_D] = c0, d0
+        x[kern.X_Y_PREV] = z1
+        x[kern.X_V_PREV] = math.nan  # no previous instant
+        x[kern.X_SIGMA] = 1.0 if z1 >= 0 else -1.0
+        x[kern.X_SINCE_SWITCH] = math.inf
+        self._x = self._vector(x)
+        self._u = 0.0  # u of the last step (for Ψ)
+        self._ran = False  # the last step integrated (Ψ defined)
         self._fresh = True  # no step since the reset: the next estimate is not yet valid
         self.substeps = 0  #: RK4 sub-steps of the last step
         self._last = self._estimate(frozen=True)
@@ -293,19 +310,21 @@ class SwitchedAdaptiveObserver:
     @property
     def psi(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """Ψ(t, u, y) at the end of the last step (zero while held; for the excitation monitor)."""
-        if self._psi_at is None:
+        if not self._ran:
             return _ZERO_PSI
-        y, lam_dot, u = self._psi_at
-        return ((lam_dot * y, 0.0), (self._nba * u, lam_dot))  # form (2a)
+        x = self._x
+        y = float(x[kern.X_Y_PREV])
+        lam_dot = (y - float(x[kern.X_Q_PREV])) / float(x[kern.X_V_PREV])
+        return ((lam_dot * y, 0.0), (self._nba * self._u, lam_dot))  # form (2a)
 
     @property
     def upsilon(self) -> tuple[tuple[float, float], tuple[float, float]]:
-        s = self._s
-        return ((s[4], s[5]), (s[6], s[7]))
+        u11, u12, u21, u22 = (float(v) for v in self._x[kern.X_U11 : kern.X_U22 + 1])
+        return ((u11, u12), (u21, u22))
 
     @property
     def w_hat(self) -> tuple[float, float]:
-        return (self._s[0], self._s[1])
+        return (float(self._x[kern.X_W1]), float(self._x[kern.X_W2]))
 
     @property
     def last(self) -> XbsEstimate:
@@ -330,79 +349,64 @@ class SwitchedAdaptiveObserver:
         current edge period (the ECU's :class:`~hil_bench.estimators.xbs_model.EdgePeriod`);
         None means unknown, and only v_x then decides the valid range.
         """
-        if not (dt_s > 0 and math.isfinite(dt_s)):
+        if not (dt_s > 0 and _isfinite(dt_s)):
             raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
-        p = self.params
-        measured = z1_mps2 is not None and math.isfinite(z1_mps2)
+        measured = z1_mps2 is not None and _isfinite(z1_mps2)
         q1 = 0.0
         if self._exact and slip is not None and vx_dot_mps2 is not None:
             q1 = float(slip * vx_dot_mps2)
-            if not math.isfinite(q1):
+            if not _isfinite(q1):
                 q1 = 0.0
-        self._since_switch_s += dt_s
-        if not (math.isfinite(vx_mps) and vx_mps >= p.min_speed_mps):
+        if not (_isfinite(vx_mps) and vx_mps >= self._min_speed):
             # v_x not bounded away from 0: hold the state (Theorem 1 assumption).
+            x = self._x
+            x[kern.X_SINCE_SWITCH] += dt_s
             if measured:
-                self._y_prev = float(z1_mps2)
-            self._q_prev = q1
-            self._v_prev = None
-            self._psi_at = None
-            self._fresh = False
+                x[kern.X_Y_PREV] = float(z1_mps2)
+            x[kern.X_Q_PREV] = q1
+            x[kern.X_V_PREV] = math.nan
+            self._ran = self._fresh = False
             self._last = self._estimate(frozen=True)
             return self._last
-        vx_mps = float(vx_mps)
         # the valid range of the inputs (sparse edges or low speed: z1 is poor and |λ̇| large):
         # outside it θ̂ holds (Γ(t) = 0) and the estimate is flagged not valid
-        trusted = vx_mps >= p.valid_min_speed_mps and (
-            edge_interval_s is None or edge_interval_s <= p.valid_max_edge_interval_s
+        trusted = vx_mps >= self._valid_speed and (
+            edge_interval_s is None or edge_interval_s <= self._valid_edge
         )
-        s = self._s
-        y1 = float(z1_mps2) if measured else s[0]
-        y0 = self._y_prev if measured else s[0]
-        q0 = self._q_prev
-        v0 = self._v_prev if self._v_prev is not None else vx_mps
-        # σ of (4) with a minimal dwell time: switch only if τ_D has passed since the last one
-        lam_dot_v = y1 - q1
-        wanted = self._branch if lam_dot_v == 0 else (1 if lam_dot_v > 0 else -1)
-        if wanted != self._branch and self._since_switch_s >= p.dwell_time_s:
-            self._branch = wanted
-            self._since_switch_s = 0.0
-        k1, k2 = self._gains_pos if self._branch > 0 else self._gains_neg
-        u_papers = float(u_papers) if math.isfinite(u_papers) else 0.0
-        rate_y = max(abs(y0 - q0), abs(y1 - q1)) / min(v0, vx_mps) * self._rho_m
         adapt = self._adapt and trusted
-        r = self._kernel(
-            s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7],
-            float(dt_s), y0, y1, q0, q1, v0, vx_mps, u_papers, k1, k2, measured, adapt, rate_y,
-            *self._constants,
-        )  # fmt: skip
-        self.substeps = r[8]
-        # one sum is non-finite iff an entry is (or it overflows: a diverged state too)
-        if not math.isfinite(sum(r)):
+        u = float(u_papers) if _isfinite(u_papers) else 0.0
+        z1 = float(z1_mps2) if measured else 0.0
+        r = self._kernel(self._x, self._k, z1, measured, u, float(vx_mps), float(dt_s), q1, adapt)
+        if r[5] < 0:
             # numerical failure (a burst of implausible inputs): restart from the measurement
             self.restarts += 1
-            self.reset(y1)
+            self.reset(z1 if measured else float(self._x[kern.X_W1]))
             return self._last
-        self._s = r  # (ŵ1, ŵ2, ĉ, d̂, Υ11, Υ12, Υ21, Υ22, sub-steps)
-        self._y_prev, self._q_prev, self._v_prev = y1, q1, vx_mps
-        self._psi_at = (y1, (y1 - q1) / vx_mps, u_papers)
-        w1, w2, c, d = r[0], r[1], r[2], r[3]
-        self._last = XbsEstimate(
-            w1,
-            w2 - c / self._a * w1,  # slides: inverse change of coordinates ẑ2 = ŵ2 − (ĉ/a) ŵ1
-            c,
-            d,
-            self._branch,
-            False,
-            trusted and not self._fresh,
-            adapt and measured,
+        self.substeps = r[5]
+        self._u = u
+        self._ran = True
+        est = _new_estimate(
+            XbsEstimate, (*r[:5], False, trusted and not self._fresh, adapt and measured)
         )
         self._fresh = False
-        return self._last
+        self._last = est
+        return est
 
     # -- internals -------------------------------------------------------------------------------
 
     def _estimate(self, frozen: bool) -> XbsEstimate:
         """The estimate of a step that did not integrate (reset, held below min_speed_mps)."""
-        w1, w2, c, d = self._s[:4]
-        return XbsEstimate(w1, w2 - c / self._a * w1, c, d, self._branch, frozen, False, False)
+        x = self._x
+        w1, w2, c, d = (float(x[i]) for i in (kern.X_W1, kern.X_W2, kern.X_C, kern.X_D))
+        sigma = int(x[kern.X_SIGMA])
+        # slides: inverse change of coordinates ẑ2 = ŵ2 − (ĉ/a) ŵ1
+        return XbsEstimate(w1, w2 - c / self._a * w1, c, d, sigma, frozen, False, False)
+
+
+_isfinite = math.isfinite
+#: builds the estimate from a tuple without NamedTuple.__new__'s Python-level call
+_new_estimate = tuple.__new__
+
+
+def _array(values: list[float]) -> np.ndarray:
+    return np.array(values, dtype=np.float64)

@@ -30,7 +30,10 @@ References: slides Part I (eqs. 2–4); Q. Zhang (2002), IEEE TAC 47(3).
 
 from __future__ import annotations
 
+import math
 import os
+
+import numpy as np
 
 # fmt: off
 
@@ -221,6 +224,87 @@ def as_period(w1: float, w2: float, c: float, d: float,
     return w1, w2, c, d, u11, u12, u21, u22, n
 
 
+#: Layout of the observer's state vector x (float64) between periods.
+X_W1, X_W2, X_C, X_D, X_U11, X_U12, X_U21, X_U22 = range(8)  # ŵ, θ̂, Υ (row-major)
+X_Y_PREV, X_Q_PREV, X_V_PREV = 8, 9, 10  # y, q = λ v̇_x, v_x at the last instant (v: NaN = none)
+X_SIGMA, X_SINCE_SWITCH = 11, 12  # σ of (4) (±1) and the time since its last switch, s
+X_SIZE = 13
+#: Layout of the constants vector k (float64): sa_period's constants, then (4)'s and ρ_M.
+(K_A, K_B_NEG, K_NBA, K_G11, K_G12, K_G22, K_NU, K_GAMMA_MAX, K_DEADZONE, K_MAX_SUBSTEPS,
+ K_C_MIN, K_C_MAX, K_D_MIN, K_D_MAX, K_RHO_M, K_K1_POS, K_K2_POS, K_K1_NEG, K_K2_NEG,
+ K_DWELL) = range(20)
+K_SIZE = 20
+
+
+def sa_step(x, k, z1: float, measured: bool, u: float, vx: float, dt: float, q1: float,
+            adapt: bool) -> tuple[float, float, float, float, int, int]:
+    """One control period of the switched adaptive observer; updates ``x`` in place.
+
+    σ of (4) with the minimal dwell time τ_D (switch only if τ_D has passed since the last
+    switch), ρ of the error dynamics, then :func:`sa_period`. Returns (ẑ1, ẑ2, ĉ, d̂, σ,
+    sub-steps) with ẑ2 = ŵ2 − (ĉ/a) ŵ1 (inverse change of coordinates); sub-steps = −1 and
+    ``x`` untouched when the new state is not finite (the caller restarts the observer).
+    """
+    w1 = x[0]
+    y1 = z1 if measured else w1
+    y0 = x[8] if measured else w1
+    q0 = x[9]
+    v0 = x[10] if x[10] == x[10] else vx  # NaN: no previous instant
+    since = x[12] + dt
+    sigma = x[11]
+    lam_dot_v = y1 - q1  # σ = sign(w1) (4), or of λ̇ v_x for the exact slip rate
+    wanted = sigma if lam_dot_v == 0 else (1.0 if lam_dot_v > 0 else -1.0)
+    if wanted != sigma and since >= k[19]:
+        sigma = wanted
+        since = 0.0
+    if sigma > 0:
+        k1, k2 = k[15], k[16]
+    else:
+        k1, k2 = k[17], k[18]
+    rate_y = max(abs(y0 - q0), abs(y1 - q1)) / min(v0, vx) * k[14]  # max|λ̇|·max|eig M|
+    r = sa_period(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7],
+                  dt, y0, y1, q0, q1, v0, vx, u, k1, k2, measured, adapt, rate_y,
+                  k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], int(k[9]),
+                  k[10], k[11], k[12], k[13])
+    total = r[0] + r[1] + r[2] + r[3] + r[4] + r[5] + r[6] + r[7]
+    if not math.isfinite(total):  # non-finite iff an entry is (or it overflows: diverged too)
+        return (x[0], x[1], x[2], x[3], int(x[11]), -1)
+    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7] = r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7]
+    x[8], x[9], x[10], x[11], x[12] = y1, q1, vx, sigma, since
+    return (r[0], r[1] - r[2] / k[0] * r[0], r[2], r[3], int(sigma), r[8])
+
+
+def as_step(x, k, z1: float, measured: bool, u: float, vx: float, dt: float, q1: float,
+            adapt: bool) -> tuple[float, float, float, float, int, int]:
+    """:func:`sa_step` for the augmented-state observer (:func:`as_period`: θ fixed)."""
+    w1 = x[0]
+    y1 = z1 if measured else w1
+    y0 = x[8] if measured else w1
+    q0 = x[9]
+    v0 = x[10] if x[10] == x[10] else vx
+    since = x[12] + dt
+    sigma = x[11]
+    lam_dot_v = y1 - q1
+    wanted = sigma if lam_dot_v == 0 else (1.0 if lam_dot_v > 0 else -1.0)
+    if wanted != sigma and since >= k[19]:
+        sigma = wanted
+        since = 0.0
+    if sigma > 0:
+        k1, k2 = k[15], k[16]
+    else:
+        k1, k2 = k[17], k[18]
+    rate_y = max(abs(y0 - q0), abs(y1 - q1)) / min(v0, vx) * k[14]
+    r = as_period(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7],
+                  dt, y0, y1, q0, q1, v0, vx, u, k1, k2, measured, adapt, rate_y,
+                  k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], int(k[9]),
+                  k[10], k[11], k[12], k[13])
+    if not math.isfinite(r[0] + r[1]):
+        return (x[0], x[1], x[2], x[3], int(x[11]), -1)
+    x[0], x[1] = r[0], r[1]
+    x[8], x[9], x[10], x[11], x[12] = y1, q1, vx, sigma, since
+    return (r[0], r[1] - r[2] / k[0] * r[0], r[2], r[3], int(sigma), r[8])
+
+
 # fmt: on
 
 
@@ -243,13 +327,15 @@ if _jit_enabled():
         as_rhs = njit(cache=True)(as_rhs)
         sa_period = njit(cache=True)(sa_period)
         as_period = njit(cache=True)(as_period)
+        sa_step = njit(cache=True)(sa_step)
+        as_step = njit(cache=True)(as_step)
         COMPILED = True
         # Load (or compile) the machine code now, at import: the first call would otherwise do
         # it inside the first control period (≈ 0.3–2 s: a lockstep plant gives up on a
         # command after 2 s). One period of each kernel on neutral inputs.
-        _neutral = (0.0, 25.0, 40.0, 10.0, 0.0, 0.0, 0.0, 0.0,
-                    1e-3, 0.0, 0.0, 0.0, 0.0, 20.0, 20.0, 0.0, 150.0, -10.0, True, True, 0.0,
-                    225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40,
-                    2.0, 400.0, 0.0, 50.0)  # fmt: skip
-        sa_period(*_neutral)
-        as_period(*_neutral)
+        _x = np.zeros(X_SIZE)
+        _x[X_W2], _x[X_C], _x[X_D], _x[X_SIGMA], _x[X_V_PREV] = 25.0, 40.0, 10.0, 1.0, np.nan
+        _k = np.array([225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40.0, 2.0, 400.0,
+                       0.0, 50.0, 133.0, 150.0, -10.0, -150.0, -10.0, 1e-3])  # fmt: skip
+        sa_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, True)
+        as_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, False)

@@ -193,8 +193,8 @@ def test_compiled_and_python_paths_give_the_same_bits(monkeypatch: pytest.Monkey
     inputs = abs_like_inputs(seed=11)
     results = {}
     for name, module in (("numba", xbs_kernels), ("python", py)):
-        monkeypatch.setattr(SwitchedAdaptiveObserver, "_kernel", staticmethod(module.sa_period))
-        monkeypatch.setattr(AugmentedStateObserver, "_kernel", staticmethod(module.as_period))
+        monkeypatch.setattr(SwitchedAdaptiveObserver, "_kernel", staticmethod(module.sa_step))
+        monkeypatch.setattr(AugmentedStateObserver, "_kernel", staticmethod(module.as_step))
         sa = SwitchedAdaptiveObserver(SwitchedAdaptiveParams(), RIG)
         aug = AugmentedStateObserver(AugmentedStateParams(), RIG)
         rows = []
@@ -261,8 +261,8 @@ def test_adaptive_observer_at_equilibrium_keeps_theta_and_integrates_upsilon() -
     u = a * lam * d / (b * c)  # ẇ2 = −(b c/a) u + λ̇ d = 0
     w2 = (lam * y * c - b * u) / (a * lam)  # ẇ1 = −a λ̇ w2 + λ̇ y c − b u = 0
     obs.reset(y)
-    obs._s = (y, w2, c, d, 0.0, 0.0, 0.0, 0.0, 0)  # start on the plant's state
-    obs._y_prev = y
+    obs._x[0], obs._x[1] = y, w2  # start on the plant's state (θ̂ = θ, Υ = 0)
+    obs._x[8] = y  # y at the previous instant
     for _ in range(100):
         obs.step(y, u, v, DT)
     assert obs.w_hat == pytest.approx((y, w2), rel=1e-12)
