@@ -145,3 +145,30 @@ def test_mid_stop_window_is_the_middle_half_of_braking() -> None:
     assert window_mean(t, theta, (lo, hi)) == pytest.approx(theta[inside].mean())
     assert mid_stop_window(t, np.full_like(t, 2.0), onset_s=0.2, stop_speed_mps=3.0) is None
     assert window_mean(t, np.full_like(t, np.nan), (lo, hi)) is None
+
+
+def test_scenario_keys_of_the_valid_range_and_the_pe_window() -> None:
+    from pathlib import Path
+
+    from hil_bench.errors import InputError
+    from hil_bench.runner.assemble import build_ecu
+    from hil_bench.scenario.load import load_scenario
+    from hil_bench.scenario.params import check_params
+
+    path = Path(__file__).resolve().parents[2] / "scenarios" / "abs_dry_asphalt.yaml"
+    sets = [
+        "ecu.xbs_observer.valid_min_speed_mps=8.0",
+        "ecu.xbs_observer.augmented_state.valid_max_edge_interval_s=0.004",
+        "ecu.xbs_observer.excitation.window_s=0.3",
+    ]
+    ecu = build_ecu(load_scenario(path, sets))
+    assert ecu.switched_adaptive.params.valid_min_speed_mps == 8.0
+    assert ecu.augmented_state.params.valid_max_edge_interval_s == 0.004
+    assert ecu.excitation.params.window_s == 0.3
+    assert ecu.excitation.params.period_s == ecu.setup.control_period_s
+    for bad, key in (
+        ("ecu.xbs_observer.excitation.window_s=-1", "ecu.xbs_observer.excitation"),
+        ("ecu.xbs_observer.valid_min_speed_mps=-2", "ecu.xbs_observer"),
+    ):
+        with pytest.raises(InputError, match=key.replace(".", r"\.")):
+            check_params(load_scenario(path, [bad]))
