@@ -3,13 +3,25 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 
-HELP = (
-    "run a benchmark and print its numbers: plant | ecu | wheel-speed | abs | links | faults | all"
-)
+#: name -> (module in hil_bench.bench, its run function, its formatter, takes ``repeats``).
+#: Modules are imported only when their bench runs.
+TABLE: dict[str, tuple[str, str, str, bool]] = {
+    "plant": ("plant", "run_plant_bench", "format_result", True),
+    "ecu": ("ecu", "run_ecu_bench", "format_result", True),
+    "xbs": ("xbs", "run_xbs_bench", "format_result", True),
+    "wheel-speed": ("wheel_speed", "run_wheel_speed_bench", "format_table", False),
+    "abs": ("abs", "run_abs_bench", "format_table", False),
+    "security": ("security", "run_security_bench", "format_result", True),
+    "links": ("links", "run_links_bench", "format_result", False),
+    "closed-loop": ("closed_loop", "run_closed_loop_bench", "format_closed_loop", False),
+    "faults": ("faults", "run_faults_bench", "format_table", False),
+}
+BENCHES = tuple(TABLE)
 
-BENCHES = ("plant", "ecu", "wheel-speed", "abs", "links", "faults")
+HELP = f"run a benchmark and print its numbers: {' | '.join(BENCHES)} | all"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -19,38 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _run_one(name: str, args: argparse.Namespace) -> tuple[object, str]:
-    if name == "plant":
-        from hil_bench.bench.plant import format_result, run_plant_bench
-
-        result = run_plant_bench(args.repeats)
-        return result, format_result(result)
-    if name == "ecu":
-        from hil_bench.bench.ecu import format_result as format_ecu
-        from hil_bench.bench.ecu import run_ecu_bench
-
-        result = run_ecu_bench(args.repeats)
-        return result, format_ecu(result)
-    if name == "wheel-speed":
-        from hil_bench.bench.wheel_speed import format_table, run_wheel_speed_bench
-
-        rows = run_wheel_speed_bench()
-        return rows, format_table(rows)
-    if name == "abs":
-        from hil_bench.bench.abs import format_table, run_abs_bench
-
-        rows = run_abs_bench()
-        return rows, format_table(rows)
-    if name == "faults":
-        from hil_bench.bench.faults import format_table, run_faults_bench
-
-        rows = run_faults_bench()
-        return rows, format_table(rows)
-    from hil_bench.bench.closed_loop import format_closed_loop, run_closed_loop_bench
-    from hil_bench.bench.links import format_result, run_links_bench
-
-    result = {"links": run_links_bench(), "closed_loop": run_closed_loop_bench()}
-    text = format_result(result["links"]) + "\n\n" + format_closed_loop(result["closed_loop"])
-    return result, text
+    module_name, run_name, format_name, repeats = TABLE[name]
+    module = importlib.import_module(f"hil_bench.bench.{module_name}")
+    result = getattr(module, run_name)(**({"repeats": args.repeats} if repeats else {}))
+    return result, getattr(module, format_name)(result)
 
 
 def run(args: argparse.Namespace) -> int:
