@@ -10,16 +10,17 @@ standstill where the slip is singular (DESIGN §2).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 #: Phase reported by every controller while it does not regulate.
 PHASE_INACTIVE = 0
 
 
-@dataclass(frozen=True)
-class ControlInput:
-    """The ECU's view at one control instant (estimates, or truth when ``signals: true``)."""
+class ControlInput(NamedTuple):
+    """The ECU's view at one control instant (estimates, or truth when ``signals: true``).
+
+    Immutable like the other messages, but a named tuple: built every control period, it costs
+    0.5 µs where a frozen dataclass costs 6 (``hil-bench bench ecu``, glue)."""
 
     t_s: float  #: plant time of this control instant
     omega_radps: float  #: wheel angular speed
@@ -33,8 +34,9 @@ class ControlInput:
     braking: bool  #: the driver brakes (scenario braking window)
 
 
-@dataclass(frozen=True)
-class ControlOutput:
+class ControlOutput(NamedTuple):
+    """A controller's answer for one period."""
+
     pressure_cmd_bar: float  #: brake pressure request, in [0, max_pressure_bar]
     phase: int  #: controller phase (0 = inactive; meaning documented per controller)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import pytest
 
@@ -29,7 +28,7 @@ BASE = ControlInput(
 
 
 def inp(**kw) -> ControlInput:
-    return replace(BASE, **kw)
+    return BASE._replace(**kw)
 
 
 # --- five-phase ------------------------------------------------------------------------------
