@@ -15,10 +15,6 @@ controller:
   type: five_phase
   signals: estimated
   rate_hz: 1000
-ecu:
-  # a 16-edge cubic fit over at most 20 ms: under ABS cycles the fit's own lag dominates the
-  # α error (docs/results/xbs_abs.md); the 30-edge default suits constant speeds
-  wheel_speed: {fit_events: 16, fit_window_max_s: 0.02}
 transport: {kind: inproc}
 faults: []
 checks:

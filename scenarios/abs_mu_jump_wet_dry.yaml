@@ -14,10 +14,6 @@ braking: {start_s: 0.2, stop_speed_mps: 3.0}
 controller:
   type: five_phase
   signals: estimated
-ecu:
-  # a 16-edge cubic fit over at most 20 ms: under ABS cycles the fit's own lag dominates the
-  # α error (docs/results/xbs_abs.md); the 30-edge default suits constant speeds
-  wheel_speed: {fit_events: 16, fit_window_max_s: 0.02}
 transport: {kind: inproc}
 checks:
   efficiency_min: 0.8

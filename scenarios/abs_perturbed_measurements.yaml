@@ -24,10 +24,6 @@ braking: {start_s: 1.5, stop_speed_mps: 3.0}
 controller:
   type: five_phase
   signals: true
-ecu:
-  # a 16-edge cubic fit: under ABS cycles the fit's own lag dominates the α error
-  # (docs/results/xbs_abs.md), the 30-edge default suits constant speeds
-  wheel_speed: {fit_events: 16}
 transport: {kind: inproc}
 checks:
   efficiency_min: 0.8

@@ -122,12 +122,14 @@ class Ecu:
             plant_watchdog=period_end.watchdog,
         )
         degraded = diagnosis.degraded
-        self.wheel_speed.push_edges(edges)
-        wheel = self.wheel_speed.estimate(t_s)
         drum = self.drum_speed.step(_valid(drum_speed, "speed_mps"))
         p_bar = _valid(pressure, "pressure_bar")
         if p_bar is not None:
             self._pressure_bar = p_bar
+        # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
+        self.wheel_speed.set_inputs(self._pressure_bar * 1e5, drum.vx_mps, drum.vx_dot_mps2)
+        self.wheel_speed.push_edges(edges)
+        wheel = self.wheel_speed.estimate(t_s)
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
 
         # slides: z1 = R ω̇ − v̇_x (wheel acceleration offset), from Part II and the drum speed

@@ -7,6 +7,8 @@ chain is:
     EncoderEdge ──► EdgeSequencer (unwrap timer and counter, plausibility, tooth-index lock)
                 ──► TimeStampingFit (Merry LS polynomial, clamp, gap decay)   → ω_m, α_m (raw)
                 ──► method: compensated (slides eqs. 5–9) | notch | tooth_table | raw  → ω̂, α̂
+                    | model_aided (``model_aided``: an EKF over the edge instants with the
+                      measured pressure and the drum speed as inputs, :meth:`set_inputs`)
 
 Time base: the estimator unwraps the 32-bit capture timer itself. ``estimate(t_s)`` takes the
 control instant in seconds of plant time, ``t_s = T * timer_tick_s`` where T is the capture-timer
@@ -34,12 +36,13 @@ from dataclasses import dataclass, fields
 
 from hil_bench.estimators.edge_unwrap import EdgeSequencer
 from hil_bench.estimators.encoder_compensation import EncoderCompensator
+from hil_bench.estimators.model_aided import ModelAidedFilter, ModelAidedParams
 from hil_bench.estimators.notch import TrackingNotch
 from hil_bench.estimators.timestamping import FitMode, PolyFit, TimeStampingFit
 from hil_bench.estimators.tooth_table import ToothTable
 from hil_bench.messages import TIMER_BITS, EncoderEdge
 
-METHODS = ("compensated", "raw", "notch", "tooth_table")
+METHODS = ("compensated", "raw", "notch", "tooth_table", "model_aided")
 EDGE_MODES = ("rising", "both")
 _TIMER_MOD = 1 << TIMER_BITS
 
@@ -51,7 +54,7 @@ class WheelSpeedParams:
     The encoder keys (``teeth``, ``edges``, ``timer_tick_s``) must describe the rig's encoder.
     """
 
-    method: str = "compensated"  #: compensated | raw | notch | tooth_table
+    method: str = "compensated"  #: compensated | raw | notch | tooth_table | model_aided
     teeth: int = 60  #: teeth of the code wheel
     edges: str = "rising"  #: rising | both (the counter then counts both edges of a tooth)
     timer_tick_s: float = 1.0e-6  #: capture-timer tick
@@ -74,6 +77,15 @@ class WheelSpeedParams:
     notch_bandwidth_frac: float = 0.5  #: notch baseline: −3 dB width / notch frequency
     table_memory_rev: float = 20.0  #: tooth-table baseline: averaging memory, in revolutions
     table_gate_frac: float = 0.02  #: tooth-table baseline: skip pitch ratios off by more than this
+    #: model_aided: the nominal rig (filled in from ``ecu.nominal``) and the filter's noises
+    radius_m: float = 0.30  #: R
+    inertia_kgm2: float = 1.2  #: I
+    vertical_load_n: float = 3000.0  #: F_z
+    brake_gain_nm_per_bar: float = 20.0  #: γ_b
+    model_edge_noise_rad: float = 3.0e-4  #: σ_φ of an edge's angle
+    model_accel_noise: float = 30.0  #: √PSD of the ω̇ model error, rad/s²/√Hz
+    model_tyre_noise: float = 300.0  #: √PSD of the tyre-term model error, rad/s³/√Hz
+    model_xbs_noise: float = 300.0  #: √PSD of the XBS random walk, 1/(s·√Hz)
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ValueError:
@@ -119,6 +131,14 @@ class WheelSpeedParams:
         number("notch_bandwidth_frac", 0.0, 2.0)
         number("table_memory_rev", 0.0, 1.0e6)
         number("table_gate_frac", 0.0, 1.0)
+        number("radius_m", 0.0, 10.0)
+        number("inertia_kgm2", 0.0, 1.0e3)
+        number("vertical_load_n", 0.0, 1.0e6)
+        number("brake_gain_nm_per_bar", 0.0, 1.0e4)
+        number("model_edge_noise_rad", 0.0, 1.0)
+        number("model_accel_noise", 0.0, 1.0e6)
+        number("model_tyre_noise", 0.0, 1.0e8)
+        number("model_xbs_noise", 0.0, 1.0e8)
 
     @property
     def edges_per_rev(self) -> int:
@@ -208,6 +228,23 @@ class WheelSpeedEstimator:
             else None
         )
         self._corrected = new_fit() if p.method == "tooth_table" else None
+        self._model = (
+            ModelAidedFilter(
+                ModelAidedParams(
+                    radius_m=p.radius_m,
+                    inertia_kgm2=p.inertia_kgm2,
+                    vertical_load_n=p.vertical_load_n,
+                    brake_gain_nm_per_pa=p.brake_gain_nm_per_bar * 1e-5,
+                    edges_per_rev=n_e,
+                    edge_noise_rad=p.model_edge_noise_rad,
+                    accel_noise=p.model_accel_noise,
+                    tyre_noise=p.model_tyre_noise,
+                    xbs_noise=p.model_xbs_noise,
+                )
+            )
+            if p.method == "model_aided"
+            else None
+        )
         if p.method == "notch":
             self._notches = (
                 TrackingNotch(p.notch_harmonics, p.notch_bandwidth_frac, p.freeze_speed_radps),
@@ -228,6 +265,8 @@ class WheelSpeedEstimator:
         if self.params.method == "notch":
             for notch in self._notches:
                 notch.reset()
+        if self._model is not None:
+            self._model.reset()
         self._offset_ticks: float | None = None
         self._fault = False
         self._new_edge = False
@@ -253,6 +292,12 @@ class WheelSpeedEstimator:
 
     # -- inputs ------------------------------------------------------------------------------
 
+    def set_inputs(self, pressure_pa: float, vx_mps: float, vx_dot_mps2: float) -> None:
+        """The period's measured brake pressure and drum v_x, v̇_x (``model_aided`` only;
+        the others ignore them). Held until the next call; never called: no brake, v_x = 0."""
+        if self._model is not None:
+            self._model.set_inputs(pressure_pa, vx_mps, vx_dot_mps2)
+
     def push_edges(self, edges: Sequence[EncoderEdge]) -> None:
         """The edges of one control period, in capture order."""
         learn = self._speed_hint >= self.params.freeze_speed_radps
@@ -277,6 +322,9 @@ class WheelSpeedEstimator:
                         learn and self._edges_since_fault >= self._window_edges,
                     )
                     self._corrected.push(accepted.ticks, position)
+                if self._model is not None and self._model.running:
+                    tick_s = self.params.timer_tick_s
+                    self._model.edge(accepted.ticks * tick_s, accepted.index)
                 self._edges_since_fault += 1
                 self._new_edge = True
 
@@ -288,6 +336,8 @@ class WheelSpeedEstimator:
         if self._table is not None and self._corrected is not None:
             self._table.restart()
             self._corrected.reset()
+        if self._model is not None:
+            self._model.stop()
         self._comp_edge = None
 
     def _lose_lock(self) -> None:
@@ -297,6 +347,8 @@ class WheelSpeedEstimator:
             self._comp.reset()
         if self._table is not None:
             self._table.reset()
+        if self._model is not None:
+            self._model.reset()
 
     # -- output ------------------------------------------------------------------------------
 
@@ -341,11 +393,16 @@ class WheelSpeedEstimator:
                 for notch in self._notches:
                     notch.reset()
             self._comp_edge = None
+            if self._model is not None:
+                self._model.stop()
+                self._model.advance(latest[0] * self.params.timer_tick_s + raw.gap_s)
         elif method == "compensated":
             omega, alpha = self._compensated(fit, latest[1], raw.gap_s, new_edge, valid)
         elif method == "notch":
             omega = self._notches[0].step(raw.omega_radps, raw.omega_radps, dt_call_s)
             alpha = self._notches[1].step(raw.alpha_radps2, raw.omega_radps, dt_call_s)
+        elif method == "model_aided":
+            omega, alpha = self._model_aided(fit, latest, raw.gap_s, valid, omega, alpha)
         elif method == "tooth_table" and self._corrected is not None:
             corrected = self._corrected.evaluate(raw.gap_s)
             if corrected.mode is FitMode.FIT:
@@ -355,6 +412,27 @@ class WheelSpeedEstimator:
         return WheelSpeed(
             raw.omega_radps, raw.alpha_radps2, omega, alpha, raw.angle_rad, moving, fault, valid
         )
+
+    def _model_aided(
+        self,
+        fit: PolyFit,
+        latest: tuple[int, float],
+        gap_s: float,
+        valid: bool,
+        omega_raw: float,
+        alpha_raw: float,
+    ) -> tuple[float, float]:
+        """The model-aided filter at the control instant; (re)started from a full fit at the
+        latest edge once the wheel turns fast enough; the raw fit until then."""
+        model = self._model
+        assert model is not None
+        t_edge_s = latest[0] * self.params.timer_tick_s
+        if not model.running and valid and omega_raw >= self.params.freeze_speed_radps:
+            order = self.params.fit_order
+            alpha_k = fit.derivative(2, 0.0) if order >= 2 else 0.0
+            model.start(t_edge_s, round(latest[1]), fit.derivative(1, 0.0), alpha_k)
+        estimate = model.advance(t_edge_s + gap_s)  # also when not running: the input clock
+        return estimate if estimate is not None else (omega_raw, alpha_raw)
 
     def _compensated(
         self, fit: PolyFit, position_k: float, gap_s: float, new_edge: bool, valid: bool

@@ -60,9 +60,30 @@ def wheel_speed_params(scenario: Scenario) -> Any:
     from hil_bench.estimators.wheel_speed import WheelSpeedParams
 
     enc = scenario.rig.encoder
+    wheel, brake = scenario.rig.wheel, scenario.rig.brake
     derived = {"teeth": enc.teeth, "edges": enc.edges, "timer_tick_s": enc.timer_tick_s}
+    # the model-aided method's nominal rig, and the method a braking scenario defaults to
+    derived |= {
+        "method": DEFAULT_METHOD_BRAKING if braking(scenario) else DEFAULT_METHOD_FREE_ROLLING,
+        "radius_m": wheel.radius_m,
+        "inertia_kgm2": wheel.inertia_kgm2,
+        "vertical_load_n": wheel.vertical_load_n,
+        "brake_gain_nm_per_bar": brake.gain_nm_per_bar,
+    }
     section = _fill(WheelSpeedParams, derived, scenario.ecu.wheel_speed)
     return parse_section(WheelSpeedParams, section, _file(scenario), "ecu.wheel_speed")
+
+
+#: ``ecu.wheel_speed.method`` when the scenario brakes (a controller other than ``none``): the
+#: model-aided filter (docs/results/xbs_abs.md); without a brake the compensated fit, whose
+#: encoder compensation the Part II references measure (docs/results/wheel_speed.md).
+DEFAULT_METHOD_BRAKING = "model_aided"
+DEFAULT_METHOD_FREE_ROLLING = "compensated"
+
+
+def braking(scenario: Scenario) -> bool:
+    """The scenario commands the brake (its controller is not ``none``)."""
+    return scenario.controller.type != "none"
 
 
 def observer_params(scenario: Scenario) -> tuple[Any, Any]:

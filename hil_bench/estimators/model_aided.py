@@ -1,0 +1,430 @@
+"""Model-aided wheel speed and acceleration: an extended Kalman filter over the edge instants,
+with the measured brake pressure as a known input.
+
+Why: the time-stamping fit (``timestamping``) knows nothing of what moves the wheel, so under
+ABS cycles its polynomial overshoots at every release/re-apply kink and, below ≈ 25 rad/s, has
+too few edges per window to follow them (issue 11: a z1 error of a third of the signal). The
+ECU does know the largest torque on the wheel — it measures the brake pressure — and the tyre
+torque changes only through the slip. Feeding both into a filter that is updated at each edge
+instant, as an industrial drive feeds its measured torque into its acceleration observer,
+leaves only the tyre term to be estimated between sparse edges.
+
+Model (DESIGN §2 wheel, slides part I model (1a–1b); nominal R, I, F_z, γ_b — the ECU's rig):
+
+    θ̇  = ω
+    ω̇  = g − (γ_b/I)·P_meas                          (I ω̇ = −R F_x − γ_b P_b)
+    ġ  = −(R F_z/I)·z2·λ̇                              (g = −R F_x/I, F_x = μ(λ) F_z, z2 = dμ/dλ)
+    λ̇  = (R ω̇ − R ω v̇_x / v_x) / v_x                  (λ = (Rω − v_x)/v_x; v_x, v̇_x from the drum)
+    ż2 = w_z,   ė_s = ė_c = 0                            (XBS and 1/rev eccentricity: random walks)
+
+with white process noise w_ω on ω̇ (pressure noise, torque model error), w_g on ġ (the tyre
+term's model error) and w_z on ż2. (Scaling w_z with |λ̇|, as ż2 = μ''(λ)·λ̇ suggests, was
+tried: it tracks the fast XBS changes of an ABS cycle worse, z1 RMSE 2.8–5.7 vs 2.0 m/s².) Measurement at the edge of unwrapped index j (Bélanger 1992;
+Helmy, Canet and Bélanger 1994–95: the instant of a pulse is a measurement of the angle):
+
+    φ_j = θ(t_j) − e_s·sin φ_j − e_c·cos φ_j + v,   φ_j = 2π j / N_e,   v ~ N(0, σ_φ²)
+
+(the encoder's edge j lies at the true angle φ_j + f(φ_j), ``plant/encoder``; the 1/rev term of
+f is (e_s, e_c), the rest — pitch errors, timer quantisation — is v). "No pulse yet"
+(Helmy et al.): between edges the angle has not reached the next edge, θ − f̂ < φ_{j+1}; when
+the prediction at a control instant passes φ_{j+1} by more than the edge's own scatter
+(2 σ_φ), it is projected back onto that bound as a measurement (a one-sided, truncated form
+of their uniform "no pulse yet" density; applying it at φ_{j+1} itself pulled ω down hard
+whenever a slow wheel's edge was a little late).
+
+Discretisation: the state is integrated with RK4 over sub-steps no longer than
+``STIFFNESS_STEP / s`` where s = (R F_z/I)·|z2|·R/v_x is the rate of the slip mode (the
+linearised ∂ġ/∂g), so the filter stays stable when the wheel is slow; the covariance with
+Φ = I + F h + ½ F² h² and Q h per sub-step (F the Jacobian of the model above).
+Restart on divergence: a non-finite state, a negative speed or an innovation beyond
+``MAX_INNOVATION_PITCH`` of a pitch marks the filter lost; the facade re-initialises it from
+the time-stamping fit.
+
+Output: ω̂ = ω and α̂ = ω̇ = g − (γ_b/I)·P_meas at the control instant; the ECU forms
+z1 = R α̂ − v̇_x from it (slides part I).
+
+The kernel is plain floats and small arrays compiled with numba (``cache=True``: compiled once
+per machine, loaded from the cache by every later process).
+
+References: R. Bélanger, "Estimation of angular velocity and acceleration from shaft encoder
+measurements", IEEE ICRA 1992; T. Helmy, D. Canet, P. R. Bélanger, "Optimal velocity
+estimation from shaft encoder pulse instants" (1994–95); slides parts I and II; issue 11.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+#: States: angle, speed, tyre term g = −R F_x / I, XBS z2, 1/rev eccentricity (sin, cos).
+N_STATES = 6
+THETA, OMEGA, TYRE, XBS, ECC_S, ECC_C = range(N_STATES)
+#: RK4 sub-step ≤ this / (slip-mode rate): well inside RK4's stability bound (≈ 2.8).
+STIFFNESS_STEP = 0.5
+#: at most this many sub-steps per prediction (a long gap decays to the raw bound anyway)
+MAX_SUBSTEPS = 64
+#: an edge further than this fraction of a pitch from its prediction: the filter is lost
+MAX_INNOVATION_PITCH = 0.45
+#: "no pulse yet" acts beyond the next edge's angle plus this many σ_φ (its own scatter)
+NO_PULSE_MARGIN = 2.0
+#: below this drum speed the slip is not defined: the tyre term is held (ġ = 0)
+MIN_SPEED_MPS = 0.5
+#: |z2| is kept inside this (no Burckhardt tyre exceeds c1·c2 ≈ 31; past the peak it is < 0)
+XBS_BOUND = 200.0
+
+
+@dataclass(frozen=True)
+class ModelAidedParams:
+    """What the filter knows: the nominal rig and its noise levels."""
+
+    radius_m: float
+    inertia_kgm2: float
+    vertical_load_n: float
+    brake_gain_nm_per_pa: float
+    edges_per_rev: int
+    edge_noise_rad: float = 3.0e-4  #: σ_φ: pitch errors, timer tick, unmodelled harmonics
+    accel_noise: float = 30.0  #: √(spectral density) of w_ω, rad/s² per √Hz
+    tyre_noise: float = 300.0  #: √(spectral density) of w_g, rad/s³ per √Hz
+    xbs_noise: float = 300.0  #: √(spectral density) of w_z, 1/s per √Hz
+    eccentricity_noise: float = 1.0e-5  #: √(spectral density) of the eccentricity walk
+    initial_xbs: float = 20.0  #: z2 at (re)start: a mid-range tyre near zero slip
+    initial_xbs_std: float = 30.0
+    initial_eccentricity_std_rad: float = 3.0e-3
+
+
+# -- compiled kernel -----------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _rates(
+    omega: float, g: float, z2: float, u_b: float, vx: float, vx_dot: float, r: float, k: float
+) -> tuple[float, float, float]:
+    """(θ̇, ω̇, ġ) of the model (module docstring)."""
+    alpha = g - u_b
+    if vx > MIN_SPEED_MPS:
+        slip_rate = (r * alpha - r * omega * vx_dot / vx) / vx
+        g_dot = -k * z2 * slip_rate
+    else:
+        g_dot = 0.0
+    return omega, alpha, g_dot
+
+
+@njit(cache=True)
+def predict(
+    x: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    u_b: float,
+    du_b: float,
+    vx: float,
+    vx_dot: float,
+    r: float,
+    k: float,
+    q: np.ndarray,
+) -> None:
+    """Advance state ``x`` and covariance ``p`` by ``dt`` s in place (RK4, stiffness-bounded).
+
+    The brake term (γ_b/I)·P_meas is ``u_b + du_b·τ`` at τ s into the step (the pressure
+    interpolated between its samples, see :meth:`ModelAidedFilter.set_inputs`).
+    """
+    if dt <= 0.0:
+        return
+    v = vx if vx > MIN_SPEED_MPS else MIN_SPEED_MPS
+    rate = k * abs(x[3]) * r / v
+    n = 1
+    if rate * dt > STIFFNESS_STEP:
+        n = min(MAX_SUBSTEPS, int(math.ceil(rate * dt / STIFFNESS_STEP)))
+    h = dt / n
+    f = np.zeros((N_STATES, N_STATES))
+    phi = np.empty((N_STATES, N_STATES))
+    tmp = np.empty((N_STATES, N_STATES))
+    coupled = vx > MIN_SPEED_MPS
+    for i_step in range(n):
+        th, om, g, z2 = x[0], x[1], x[2], x[3]
+        ua = u_b + du_b * (i_step * h)
+        um = ua + du_b * (0.5 * h)
+        ue = ua + du_b * h
+        # Jacobian at the start of the sub-step: ∂(θ̇, ω̇, ġ)/∂(ω, g, z2)
+        f[0, 1] = 1.0
+        f[1, 2] = 1.0
+        if coupled:
+            slip_rate = (r * (g - ua) - r * om * vx_dot / vx) / vx
+            f[2, 1] = k * z2 * r * vx_dot / (vx * vx)
+            f[2, 2] = -k * z2 * r / vx
+            f[2, 3] = -k * slip_rate
+        # RK4 on (θ, ω, g); z2 and the eccentricity are constant over the step
+        d1 = _rates(om, g, z2, ua, vx, vx_dot, r, k)
+        d2 = _rates(om + 0.5 * h * d1[1], g + 0.5 * h * d1[2], z2, um, vx, vx_dot, r, k)
+        d3 = _rates(om + 0.5 * h * d2[1], g + 0.5 * h * d2[2], z2, um, vx, vx_dot, r, k)
+        d4 = _rates(om + h * d3[1], g + h * d3[2], z2, ue, vx, vx_dot, r, k)
+        x[0] = th + h / 6.0 * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0])
+        x[1] = om + h / 6.0 * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1])
+        x[2] = g + h / 6.0 * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2])
+        # Φ = I + F h + ½ F² h²
+        for i in range(N_STATES):
+            for j in range(N_STATES):
+                s = 0.0
+                for m in range(N_STATES):
+                    s += f[i, m] * f[m, j]
+                phi[i, j] = f[i, j] * h + 0.5 * s * h * h + (1.0 if i == j else 0.0)
+        # P ← Φ P Φᵀ + Q h
+        for i in range(N_STATES):
+            for j in range(N_STATES):
+                s = 0.0
+                for m in range(N_STATES):
+                    s += phi[i, m] * p[m, j]
+                tmp[i, j] = s
+        for i in range(N_STATES):
+            for j in range(i, N_STATES):
+                s = 0.0
+                for m in range(N_STATES):
+                    s += tmp[i, m] * phi[j, m]
+                if i == j:
+                    s += q[i] * h
+                p[i, j] = s
+                p[j, i] = s
+
+
+@njit(cache=True)
+def update(
+    x: np.ndarray, p: np.ndarray, hvec: np.ndarray, innovation: float, noise_var: float
+) -> float:
+    """Scalar measurement update (Joseph-free, symmetric); returns the innovation's variance."""
+    ph = np.empty(N_STATES)
+    for i in range(N_STATES):
+        s = 0.0
+        for j in range(N_STATES):
+            s += p[i, j] * hvec[j]
+        ph[i] = s
+    var = noise_var
+    for i in range(N_STATES):
+        var += hvec[i] * ph[i]
+    for i in range(N_STATES):
+        gain = ph[i] / var
+        x[i] += gain * innovation
+        for j in range(i, N_STATES):
+            p[i, j] -= gain * ph[j]
+            p[j, i] = p[i, j]
+    return var
+
+
+@njit(cache=True)
+def edge_step(
+    x: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    phi_j: float,
+    u_b: float,
+    du_b: float,
+    vx: float,
+    vx_dot: float,
+    r: float,
+    k: float,
+    q: np.ndarray,
+    noise_var: float,
+) -> float:
+    """Predict ``dt`` s to an edge at nominal angle ``phi_j`` and update; returns the innovation.
+
+    ``dt`` < 0 (an edge older than the filter's time, e.g. delivered late): the angle at the
+    edge is θ(t) + ω·dt to first order, so the measurement row gets dt in the ω column.
+    """
+    if dt > 0.0:
+        predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, q)
+        lag = 0.0
+    else:
+        lag = dt
+    s = math.sin(phi_j)
+    c = math.cos(phi_j)
+    hvec = np.zeros(N_STATES)
+    hvec[0] = 1.0
+    hvec[1] = lag
+    hvec[4] = -s
+    hvec[5] = -c
+    innovation = phi_j - (x[0] + lag * x[1] - x[4] * s - x[5] * c)
+    update(x, p, hvec, innovation, noise_var)
+    if x[3] > XBS_BOUND:
+        x[3] = XBS_BOUND
+    elif x[3] < -XBS_BOUND:
+        x[3] = -XBS_BOUND
+    return innovation
+
+
+@njit(cache=True)
+def bound_step(
+    x: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    phi_next: float,
+    u_b: float,
+    du_b: float,
+    vx: float,
+    vx_dot: float,
+    r: float,
+    k: float,
+    q: np.ndarray,
+    noise_var: float,
+) -> bool:
+    """Predict ``dt`` s to a control instant; apply "no pulse yet" if the angle passed φ_{j+1}."""
+    predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, q)
+    s = math.sin(phi_next)
+    c = math.cos(phi_next)
+    seen = x[0] - x[4] * s - x[5] * c
+    bound = phi_next + NO_PULSE_MARGIN * math.sqrt(noise_var)
+    if seen <= bound:
+        return False
+    hvec = np.zeros(N_STATES)
+    hvec[0] = 1.0
+    hvec[4] = -s
+    hvec[5] = -c
+    update(x, p, hvec, bound - seen, noise_var)
+    return True
+
+
+# -- step object ---------------------------------------------------------------------------
+
+
+class ModelAidedFilter:
+    """The filter of the module docstring: ``start`` from a fit, then ``edge`` and ``advance``.
+
+    Time ``t_s`` is any monotonic clock in seconds (the facade uses unwrapped capture ticks ×
+    tick). Inputs come once per control period (:meth:`set_inputs`) *before* that period's
+    edges: the pressure sample is taken at the period's end, so between the previous control
+    instant and this one the brake term is interpolated linearly between the two samples
+    (holding the older one would lag the brake torque by half a period: at the actuator's rate
+    limit of 3000 bar/s that is ≈ 25 rad/s² of α error).
+    """
+
+    def __init__(self, params: ModelAidedParams) -> None:
+        p = params
+        self.params = p
+        self._r = p.radius_m
+        self._k = p.radius_m * p.vertical_load_n / p.inertia_kgm2  # R F_z / I
+        self._b = p.brake_gain_nm_per_pa / p.inertia_kgm2  # γ_b / I
+        self._pitch = 2.0 * math.pi / p.edges_per_rev
+        self._noise_var = p.edge_noise_rad**2
+        self._q = np.array(
+            [
+                0.0,
+                p.accel_noise**2,
+                p.tyre_noise**2,
+                p.xbs_noise**2,
+                p.eccentricity_noise**2,
+                p.eccentricity_noise**2,
+            ]
+        )
+        self._x = np.zeros(N_STATES)
+        self._p = np.zeros((N_STATES, N_STATES))
+        self._ecc = np.zeros(2)
+        self._ecc_var = np.full(2, p.initial_eccentricity_std_rad**2)
+        self._t_s: float | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything, the learned eccentricity too (the tooth index may have moved)."""
+        self._t_s = None
+        self._ecc[:] = 0.0
+        self._ecc_var[:] = self.params.initial_eccentricity_std_rad**2
+        self.stop()
+        self._u_prev = self._u_next = 0.0  # (γ_b/I)·P at the previous and the coming instant
+        self._t_ctrl: float | None = None  # the previous control instant
+        self._period_s = 1.0e-3  # control period, measured between advance() calls
+        self._vx = 0.0
+        self._vx_dot = 0.0
+
+    def stop(self) -> None:
+        """Not tracking (standstill, gap, divergence): keep the eccentricity for the next start."""
+        if self._t_s is not None:
+            self._ecc[:] = self._x[ECC_S : ECC_C + 1]
+            self._ecc_var[:] = (self._p[ECC_S, ECC_S], self._p[ECC_C, ECC_C])
+        self._t_s = None
+        self._index = 0
+
+    @property
+    def running(self) -> bool:
+        return self._t_s is not None
+
+    def set_inputs(self, pressure_pa: float, vx_mps: float, vx_dot_mps2: float) -> None:
+        """The coming control instant's measured brake pressure and the drum filter's v_x, v̇_x."""
+        self._u_next = self._b * pressure_pa
+        self._vx = vx_mps
+        self._vx_dot = vx_dot_mps2
+
+    def _brake_term(self, t_s: float) -> tuple[float, float]:
+        """(γ_b/I)·P at ``t_s`` and its slope: linear between the samples, then held."""
+        if self._t_ctrl is None:
+            return self._u_next, 0.0
+        tau = t_s - self._t_ctrl
+        if tau >= self._period_s:
+            return self._u_next, 0.0
+        slope = (self._u_next - self._u_prev) / self._period_s
+        return self._u_prev + slope * max(tau, 0.0), slope
+
+    def start(self, t_s: float, index: int, omega_radps: float, alpha_radps2: float) -> None:
+        """(Re)start at the edge of unwrapped ``index`` at ``t_s`` with a fit's ω, α there."""
+        p = self.params
+        x = self._x
+        x[THETA] = index * self._pitch
+        x[OMEGA] = omega_radps
+        x[TYRE] = alpha_radps2 + self._brake_term(t_s)[0]
+        x[XBS] = p.initial_xbs
+        x[ECC_S : ECC_C + 1] = self._ecc
+        self._p[:] = 0.0
+        for i, var in enumerate(
+            (self._noise_var, 1.0, 100.0**2, p.initial_xbs_std**2, *self._ecc_var)
+        ):
+            self._p[i, i] = var
+        self._t_s = t_s
+        self._index = index
+
+    def edge(self, t_s: float, index: int) -> bool:
+        """The edge of unwrapped ``index`` captured at ``t_s``; False if the filter diverged."""
+        if self._t_s is None:
+            return False
+        dt = t_s - self._t_s
+        u_b, du_b = self._brake_term(self._t_s)
+        innovation = edge_step(
+            self._x, self._p, dt, index * self._pitch, u_b, du_b, self._vx, self._vx_dot,
+            self._r, self._k, self._q, self._noise_var,
+        )  # fmt: skip
+        if dt > 0.0:
+            self._t_s = t_s
+        self._index = index
+        if not self._healthy() or abs(innovation) > MAX_INNOVATION_PITCH * self._pitch:
+            self.stop()
+            return False
+        return True
+
+    def advance(self, t_s: float) -> tuple[float, float] | None:
+        """(ω̂, α̂) at the control instant ``t_s``, or None if not running or diverged."""
+        if self._t_ctrl is not None and t_s > self._t_ctrl:
+            period_s = t_s - self._t_ctrl
+        else:
+            period_s = self._period_s
+        result = None
+        if self._t_s is not None:
+            dt = t_s - self._t_s
+            if dt > 0.0:
+                u_b, du_b = self._brake_term(self._t_s)
+                bound_step(
+                    self._x, self._p, dt, (self._index + 1) * self._pitch, u_b, du_b,
+                    self._vx, self._vx_dot, self._r, self._k, self._q, self._noise_var,
+                )  # fmt: skip
+                self._t_s = t_s
+            if self._healthy():
+                result = float(self._x[OMEGA]), float(self._x[TYRE]) - self._u_next
+            else:
+                self.stop()
+        self._t_ctrl, self._period_s, self._u_prev = t_s, period_s, self._u_next
+        return result
+
+    def _healthy(self) -> bool:
+        x = self._x
+        return bool(np.isfinite(x).all()) and x[OMEGA] >= 0.0 and self._p[OMEGA, OMEGA] < 1e6
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of (θ, ω, g, z2, e_s, e_c)."""
+        return self._x.copy()
