@@ -24,11 +24,19 @@ Per case one row (keys :data:`ROW_KEYS`; None where not applicable):
 - θ̂ final against the true (c, d) of the last road, for the ECU's observer and for the true-z1
   one (re-run here: ecu.csv carries only its XBS);
 - for a μ-jump, each XBS estimate's mean |error| over the ``POST_JUMP_WINDOW_S`` after the
-  jump and its re-convergence time (:func:`reconvergence_time_s`).
+  jump and its re-convergence time (:func:`reconvergence_time_s`);
+- issue 11's z1 goal: the z1 RMSE where the true ω exceeds ``FAST_WHEEL_RADPS``, and the time
+  shift of z1 (whole periods) that minimises it, with the RMSE at that shift
+  (:func:`best_shift`); the periods with any fault flag raised in a fault-free scenario
+  (``false_flag_periods``: false alarms).
+
+With ``--mismatch``: the five-phase run of ``MISMATCH_SCENARIO`` with each ECU nominal value
+(``ecu.nominal``, DESIGN §10) set to ``MISMATCH_FACTORS`` times the rig's, one at a time.
 
     hil-bench bench abs                                    # prints the tables
     python -m hil_bench.bench.abs --plots docs/results     # the same, and the plots
     python -m hil_bench.bench.abs --set KEY=VALUE ...      # every case with extra overrides
+    python -m hil_bench.bench.abs --mismatch               # nominal-vs-rig mismatch rows
 
 References: issue 4 (goals); slides part I (the figures reproduced); docs/estimators_xbs.md and
 docs/control.md (the observers and controllers).
@@ -71,6 +79,10 @@ RECONVERGED_HOLD_S = 0.05
 SHALLOW_SLIP = -0.5
 #: z1 errors are split at this duration of the time-stamping fit window.
 LONG_FIT_WINDOW_S = 0.05
+#: The z1 goal of issue 11 is scored where the wheel turns faster than this (true ω).
+FAST_WHEEL_RADPS = 25.0
+#: Largest time shift of z1 searched for its best alignment with truth.
+MAX_Z1_SHIFT_S = 0.01
 #: The four XBS estimates: row-key suffix -> ecu.csv column.
 XBS_COLUMNS = {
     "sa": "xbs_switched_adaptive",
@@ -95,6 +107,10 @@ ROW_KEYS = (
     "z1_rmse_long_window_mps2",
     "long_window_share",
     "z1_delay_ms",
+    "z1_rmse_fast_mps2",
+    "z1_best_shift_ms",
+    "z1_rmse_fast_shifted_mps2",
+    "false_flag_periods",
     *(f"xbs_rmse_{k}" for k in XBS_COLUMNS),
     *(f"xbs_rmse_{k}_shallow" for k in XBS_COLUMNS),
     "theta_final",
@@ -114,6 +130,7 @@ class Case:
     controller: str
     signals: str
     extra: tuple[str, ...] = ()
+    label: str = ""  #: names the run folder apart from others of the same scenario
 
     def load(self) -> Scenario:
         overrides = [f"controller.type={self.controller}", f"controller.signals={self.signals}"]
@@ -121,7 +138,8 @@ class Case:
 
     @property
     def folder(self) -> str:
-        return f"{self.file.stem}__{self.controller}__{self.signals}"
+        name = f"{self.file.stem}__{self.controller}__{self.signals}"
+        return f"{name}__{self.label}" if self.label else name
 
 
 def _comparable(scenario: Scenario) -> dict[str, Any]:
@@ -144,6 +162,78 @@ def bench_cases(scenarios_dir: Path = REPO / "scenarios", extra: Sequence[str] =
                 cases.append(case)
     cases.append(Case(scenarios_dir / UPPER_BOUND_SCENARIO, "slip_truth", "true", tuple(extra)))
     return cases
+
+
+#: Nominal-vs-rig mismatch rows (issue 11, DESIGN §10): each ECU nominal value set to a factor
+#: times the rig's, one at a time, on this scenario (five-phase ABS on estimated signals).
+MISMATCH_SCENARIO = "abs_dry_asphalt.yaml"
+MISMATCH_KEYS = (
+    "brake.gain_nm_per_bar",
+    "wheel.vertical_load_n",
+    "wheel.inertia_kgm2",
+    "wheel.radius_m",
+    "brake.delay_s",
+)
+MISMATCH_FACTORS = (0.8, 0.9, 1.1, 1.2)
+
+
+def mismatch_cases(
+    scenarios_dir: Path = REPO / "scenarios",
+    extra: Sequence[str] = (),
+    scenario: str = MISMATCH_SCENARIO,
+    keys: Sequence[str] = MISMATCH_KEYS,
+    factors: Sequence[float] = MISMATCH_FACTORS,
+) -> list[tuple[str, float, Case]]:
+    """(key, factor, case) for every mismatch row; first the matched calibration (factor 1)."""
+    file = scenarios_dir / scenario
+    rig = load_scenario(file, list(extra)).rig
+    out = [("", 1.0, Case(file, "five_phase", "estimated", tuple(extra)))]
+    for key in keys:
+        section, name = key.split(".")
+        value = getattr(getattr(rig, section), name)
+        for factor in factors:
+            nominal = f"ecu.nominal.{key}={value * factor!r}"
+            case = Case(file, "five_phase", "estimated", (*extra, nominal), f"{name}x{factor:g}")
+            out.append((key, factor, case))
+    return out
+
+
+def run_mismatch_bench(
+    out_dir: Path | None = None, cases: Sequence[tuple[str, float, Case]] | None = None
+) -> list[dict[str, Any]]:
+    """Run the mismatch rows (default :func:`mismatch_cases`): each row is :func:`run_case`'s
+    with the perturbed ``key`` and its ``factor`` (nominal / rig)."""
+    cases = mismatch_cases() if cases is None else cases
+    if out_dir is None:
+        with tempfile.TemporaryDirectory(prefix="hil_bench_mismatch_") as tmp:
+            return run_mismatch_bench(Path(tmp), cases)
+    rows = []
+    for key, factor, case in cases:
+        row, _ = run_case(case, Path(out_dir))
+        rows.append({"key": key or "(matched)", "factor": factor, **row})
+    return rows
+
+
+def format_mismatch_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The mismatch rows as a Markdown table; Δ efficiency against the matched row."""
+    matched = next((r for r in rows if r["factor"] == 1.0), None)
+    base = matched["efficiency"] if matched is not None else None
+    lines = [
+        "| nominal key | nominal / rig | efficiency | Δ efficiency | wheel lock s "
+        f"| z1 RMSE ω > {FAST_WHEEL_RADPS:.0f} | best shift ms | XBS RMSE SA | AS "
+        "| false-flag periods |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        eff = r["efficiency"] if r["stopped"] else None
+        delta = None if eff is None or base is None else eff - base
+        lines.append(
+            f"| {r['key']} | {r['factor']:g} | {_num(eff, 3)} | {_num(delta, 3)} "
+            f"| {_num(r['wheel_lock_s'], 3)} | {_num(r['z1_rmse_fast_mps2'], 2)} "
+            f"| {_num(r['z1_best_shift_ms'], 0)} | {_num(r['xbs_rmse_sa'], 2)} "
+            f"| {_num(r['xbs_rmse_as'], 2)} | {r['false_flag_periods']} |"
+        )
+    return "\n".join(lines)
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
@@ -243,6 +333,26 @@ class RunData:
     jump_s: float | None
 
 
+def best_shift(
+    estimate: np.ndarray, truth: np.ndarray, mask: np.ndarray, period_s: float
+) -> tuple[float, float] | None:
+    """(shift s, RMSE) of the time shift of ``estimate`` (> 0: the estimate is late) that
+    minimises its RMS error against ``truth`` over ``mask``, whole periods within
+    ±:data:`MAX_Z1_SHIFT_S`; None if the mask is empty."""
+    n = len(truth)
+    best: tuple[float, float] | None = None
+    max_shift = round(MAX_Z1_SHIFT_S / period_s)
+    for shift in range(-max_shift, max_shift + 1):
+        k = np.nonzero(mask)[0]
+        k = k[(k + shift >= 0) & (k + shift < n)]
+        if len(k) == 0:
+            continue
+        rmse = float(np.sqrt(np.mean((estimate[k + shift] - truth[k]) ** 2)))
+        if best is None or rmse < best[1]:
+            best = (shift * period_s, rmse)
+    return best
+
+
 def _rms(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)]
     with np.errstate(over="ignore"):  # a diverged estimate gives inf, shown as such
@@ -277,6 +387,8 @@ def run_case(case: Case, out_dir: Path) -> tuple[dict[str, Any], RunData]:
         if window.sum() > 1
         else None
     )
+    fast = window & (truth["omega_radps"] > FAST_WHEEL_RADPS)
+    shifted = best_shift(ecu["z1_mps2"], truth["z1_true_mps2"], fast, period_s)
     changes = scenario.road.changes
     jump_s = float(changes[0].at_s) if changes else None
     stop = summary["stop"]
@@ -296,6 +408,13 @@ def run_case(case: Case, out_dir: Path) -> tuple[dict[str, Any], RunData]:
         "z1_rmse_long_window_mps2": _rms(z1_err[window & long_fit]),
         "long_window_share": float(np.mean(long_fit[window])) if window.any() else None,
         "z1_delay_ms": None if z1_delay is None else z1_delay * 1e3,
+        "z1_rmse_fast_mps2": _rms(z1_err[fast]),
+        "z1_best_shift_ms": None if shifted is None else shifted[0] * 1e3,
+        "z1_rmse_fast_shifted_mps2": None if shifted is None else shifted[1],
+        # fault-free scenarios: every period with a fault flag raised is a false alarm
+        "false_flag_periods": int(np.count_nonzero(ecu["fault_flags"]))
+        if not scenario.faults
+        else None,
         "theta_final": est["theta_final"],
         "theta_final_true_z1": [float(oracle["theta_c"][-1]), float(oracle["theta_d"][-1])],
         "theta_true": est["theta_true"],
@@ -379,9 +498,10 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         f"≤ / > {LONG_FIT_WINDOW_S * 1e3:.0f} ms (share of the time with the long one).",
         "",
         "| scenario | controller | signals | z1 RMS | z1 RMSE | short / long window (share) "
-        "| z1 delay ms | XBS RMSE SA | AS | SA true z1 | AS true z1 "
+        f"| z1 delay ms | z1 RMSE ω > {FAST_WHEEL_RADPS:.0f} | best shift ms (RMSE) "
+        "| XBS RMSE SA | AS | SA true z1 | AS true z1 "
         "| θ̂ final (c, d) | θ̂ final, true z1 | θ true |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         xbs = " | ".join(
@@ -395,7 +515,9 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         lines.append(
             f"| {r['scenario']} | {r['controller']} | {r['signals']} "
             f"| {_num(r['z1_rms_mps2'], 1)} | {_num(r['z1_rmse_mps2'], 1)} | {split} "
-            f"| {_num(r['z1_delay_ms'], 1)} | {xbs} "
+            f"| {_num(r['z1_delay_ms'], 1)} | {_num(r['z1_rmse_fast_mps2'], 2)} "
+            f"| {_num(r['z1_best_shift_ms'], 0)} ({_num(r['z1_rmse_fast_shifted_mps2'], 2)}) "
+            f"| {xbs} "
             f"| {_pair(r['theta_final'])} | {_pair(r['theta_final_true_z1'])} "
             f"| {_pair(r['theta_true'])} |"
         )
@@ -533,10 +655,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="an extra scenario override applied to every case (repeatable)",
     )
+    parser.add_argument(
+        "--mismatch",
+        action="store_true",
+        help="run the nominal-vs-rig mismatch rows (ecu.nominal ±10/20 %%) instead",
+    )
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    rows = run_abs_bench(args.out, args.plots, bench_cases(extra=args.overrides))
-    print(format_table(rows))
+    if args.mismatch:
+        rows = run_mismatch_bench(args.out, mismatch_cases(extra=args.overrides))
+        print(format_mismatch_table(rows))
+    else:
+        rows = run_abs_bench(args.out, args.plots, bench_cases(extra=args.overrides))
+        print(format_table(rows))
     print(f"\n{len(rows)} runs, {time.perf_counter() - start:.0f} s wall")
     return 0
 

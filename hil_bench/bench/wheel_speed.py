@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_bench.estimators.drum_speed import DrumSpeedFilter, DrumSpeedParams
 from hil_bench.estimators.wheel_speed import METHODS, WheelSpeedEstimator, WheelSpeedParams
 from hil_bench.messages import EncoderEdge
 from hil_bench.plant.plant import Plant
@@ -93,6 +94,8 @@ class Recording:
     omega_radps: np.ndarray
     alpha_radps2: np.ndarray
     params: WheelSpeedParams  #: estimator parameters matching the rig's encoder
+    #: the ECU's inputs of the model-aided method: measured pressure (Pa), drum v_x, v̇_x
+    inputs: np.ndarray | None = None
 
 
 def record(scenario: Scenario) -> Recording:
@@ -112,20 +115,32 @@ def record(scenario: Scenario) -> Recording:
     omega = np.empty(n)
     alpha = np.empty(n)
     edges: list[tuple[EncoderEdge, ...]] = []
+    inputs = np.empty((n, 3))
+    drum = DrumSpeedFilter(DrumSpeedParams(period_s=period_s))
     for k in range(n):
         command = 0.0 if profile is None else float(np.interp(k * period_s, times_s, bars))
         frame, truth = plant.step(command)
         t[k], omega[k], alpha[k] = truth.t_s, truth.omega_radps, truth.alpha_radps2
         edges.append(frame.edges)
+        vx = drum.step(frame.drum_speed.speed_mps)  # as the ECU filters it
+        inputs[k] = (frame.pressure.pressure_bar * 1e5, vx.vx_mps, vx.vx_dot_mps2)
     encoder = rig["encoder"]
     configured = scenario.ecu.wheel_speed
     base = (
         configured if isinstance(configured, WheelSpeedParams) else WheelSpeedParams(**configured)
     )
+    wheel, brake = rig["wheel"], rig["brake"]
     params = replace(
-        base, teeth=encoder["teeth"], edges=encoder["edges"], timer_tick_s=encoder["timer_tick_s"]
+        base,
+        teeth=encoder["teeth"],
+        edges=encoder["edges"],
+        timer_tick_s=encoder["timer_tick_s"],
+        radius_m=wheel["radius_m"],
+        inertia_kgm2=wheel["inertia_kgm2"],
+        vertical_load_n=wheel["vertical_load_n"],
+        brake_gain_nm_per_bar=brake["gain_nm_per_bar"],
     )
-    return Recording(scenario.name, t, edges, omega, alpha, params)
+    return Recording(scenario.name, t, edges, omega, alpha, params, inputs)
 
 
 def estimate(recording: Recording, params: WheelSpeedParams) -> tuple[np.ndarray, float]:
@@ -137,8 +152,11 @@ def estimate(recording: Recording, params: WheelSpeedParams) -> tuple[np.ndarray
     est = WheelSpeedEstimator(params)
     out = np.empty((len(recording.t_s), 4))
     cpu_s = 0.0
+    inputs = recording.inputs
     for k, (t_s, edges) in enumerate(zip(recording.t_s, recording.edges, strict=True)):
         start = time.process_time()
+        if inputs is not None:
+            est.set_inputs(*inputs[k])
         est.push_edges(edges)
         w = est.estimate(float(t_s))
         cpu_s += time.process_time() - start

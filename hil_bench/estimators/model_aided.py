@@ -15,30 +15,36 @@ Model (DESIGN §2 wheel, slides part I model (1a–1b); nominal R, I, F_z, γ_b 
     ω̇  = g − (γ_b/I)·P_meas                          (I ω̇ = −R F_x − γ_b P_b)
     ġ  = −(R F_z/I)·z2·λ̇                              (g = −R F_x/I, F_x = μ(λ) F_z, z2 = dμ/dλ)
     λ̇  = (R ω̇ − R ω v̇_x / v_x) / v_x                  (λ = (Rω − v_x)/v_x; v_x, v̇_x from the drum)
-    ż2 = w_z,   ė_s = ė_c = 0                            (XBS and 1/rev eccentricity: random walks)
+    ż2 = w_z,   ȧ_k = ḃ_k (= ḋ) = w_e                    (XBS, code wheel's angle error: walks)
 
 with white process noise w_ω on ω̇ (pressure noise, torque model error), w_g on ġ (the tyre
 term's model error) and w_z on ż2. (Scaling w_z with |λ̇|, as ż2 = μ''(λ)·λ̇ suggests, was
-tried: it tracks the fast XBS changes of an ABS cycle worse, z1 RMSE 2.8–5.7 vs 2.0 m/s².) Measurement at the edge of unwrapped index j (Bélanger 1992;
+tried: it tracks the fast XBS changes of an ABS cycle worse, z1 RMSE 2.8–5.7 vs 2.0 m/s².)
+
+Measurement at the edge of unwrapped index j (Bélanger 1992;
 Helmy, Canet and Bélanger 1994–95: the instant of a pulse is a measurement of the angle):
 
-    φ_j = θ(t_j) − e_s·sin φ_j − e_c·cos φ_j + v,   φ_j = 2π j / N_e,   v ~ N(0, σ_φ²)
+    φ_j = θ(t_j) − f̂(φ_j) + v,   φ_j = 2π j / N_e,   v ~ N(0, σ_φ²),
+    f̂(φ) = Σ_{k=1..M} (a_k sin kφ + b_k cos kφ)  [+ d·(−1)^j with both edges counted]
 
-(the encoder's edge j lies at the true angle φ_j + f(φ_j), ``plant/encoder``; the 1/rev term of
-f is (e_s, e_c), the rest — pitch errors, timer quantisation — is v). "No pulse yet"
+(the encoder's edge j lies at the true angle φ_j + f(φ_j), ``plant/encoder``: eccentricity
+k = 1, tilt k = 2, and with both edges the duty-cycle error, which shifts every falling edge —
+the pattern (−1)^j, as in ``wheel_speed.compensated_harmonics``; the rest — random pitch
+errors, timer quantisation — is v). "No pulse yet"
 (Helmy et al.): between edges the angle has not reached the next edge, θ − f̂ < φ_{j+1}; when
 the prediction at a control instant passes φ_{j+1} by more than the edge's own scatter
-(2 σ_φ), it is projected back onto that bound as a measurement (a one-sided, truncated form
-of their uniform "no pulse yet" density; applying it at φ_{j+1} itself pulled ω down hard
-whenever a slow wheel's edge was a little late).
+(2 σ_φ), that bound is applied as a measurement with the variance of a uniform density over
+one pitch, Δ²/12 (a one-sided, Gaussian stand-in for their uniform "no pulse yet" density;
+applied as an exact measurement at φ_{j+1} it pulled ω down hard — 50 to 5 rad/s in 2 ms —
+whenever an edge was a little late).
 
 Discretisation: the state is integrated with RK4 over sub-steps no longer than
 ``STIFFNESS_STEP / s`` where s = (R F_z/I)·|z2|·R/v_x is the rate of the slip mode (the
 linearised ∂ġ/∂g), so the filter stays stable when the wheel is slow; the covariance with
-Φ = I + F h + ½ F² h² and Q h per sub-step (F the Jacobian of the model above).
-Restart on divergence: a non-finite state, a negative speed or an innovation beyond
-``MAX_INNOVATION_PITCH`` of a pitch marks the filter lost; the facade re-initialises it from
-the time-stamping fit.
+Φ = exp(F h) (4th-order series) and Q h per sub-step (F the Jacobian of the model above).
+Restart on divergence: a non-finite state, a negative speed, |g| beyond 4·R F_z/I or an
+innovation beyond ``MAX_INNOVATION_PITCH`` of a pitch marks the filter lost; the facade
+re-initialises it from the time-stamping fit.
 
 Output: ω̂ = ω and α̂ = ω̇ = g − (γ_b/I)·P_meas at the control instant; the ECU forms
 z1 = R α̂ − v̇_x from it (slides part I).
@@ -59,9 +65,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-#: States: angle, speed, tyre term g = −R F_x / I, XBS z2, 1/rev eccentricity (sin, cos).
-N_STATES = 6
-THETA, OMEGA, TYRE, XBS, ECC_S, ECC_C = range(N_STATES)
+#: States 0–3: angle, speed, tyre term g = −R F_x / I, XBS z2; then the code wheel's angle
+#: error: (sin, cos) coefficients of harmonics 1..M, and with both edges the duty-cycle shift.
+THETA, OMEGA, TYRE, XBS = range(4)
+N_MOTION = 4
 #: RK4 sub-step ≤ this / (slip-mode rate): well inside RK4's stability bound (≈ 2.8).
 STIFFNESS_STEP = 0.5
 #: at most this many sub-steps per prediction (a long gap decays to the raw bound anyway)
@@ -74,25 +81,35 @@ NO_PULSE_MARGIN = 2.0
 MIN_SPEED_MPS = 0.5
 #: |z2| is kept inside this (no Burckhardt tyre exceeds c1·c2 ≈ 31; past the peak it is < 0)
 XBS_BOUND = 200.0
+#: |g| beyond this many R·F_z/I (a friction coefficient of 4): diverged
+TYRE_BOUND_MU = 4.0
 
 
 @dataclass(frozen=True)
 class ModelAidedParams:
-    """What the filter knows: the nominal rig and its noise levels."""
+    """What the filter knows: the nominal rig, its encoder's error model and noise levels."""
 
     radius_m: float
     inertia_kgm2: float
     vertical_load_n: float
     brake_gain_nm_per_pa: float
     edges_per_rev: int
+    both_edges: bool = False  #: the counter counts both edges: estimate the duty-cycle shift
+    angle_harmonics: int = 2  #: M: harmonics of the code wheel's angle error estimated (1/rev…)
     edge_noise_rad: float = 3.0e-4  #: σ_φ: pitch errors, timer tick, unmodelled harmonics
     accel_noise: float = 30.0  #: √(spectral density) of w_ω, rad/s² per √Hz
     tyre_noise: float = 300.0  #: √(spectral density) of w_g, rad/s³ per √Hz
     xbs_noise: float = 300.0  #: √(spectral density) of w_z, 1/s per √Hz
-    eccentricity_noise: float = 1.0e-5  #: √(spectral density) of the eccentricity walk
+    xbs_slope: float = 0.0  #: c of ż2 = (c z2 + d) λ̇ (slides (1b)); 0, 0: a random walk
+    xbs_offset: float = 0.0  #: d of ż2 = (c z2 + d) λ̇
+    angle_error_noise: float = 1.0e-5  #: √(spectral density) of the angle-error walk, rad/√s
     initial_xbs: float = 20.0  #: z2 at (re)start: a mid-range tyre near zero slip
     initial_xbs_std: float = 30.0
-    initial_eccentricity_std_rad: float = 3.0e-3
+    initial_angle_error_std_rad: float = 3.0e-3
+
+    @property
+    def n_states(self) -> int:
+        return N_MOTION + 2 * self.angle_harmonics + (1 if self.both_edges else 0)
 
 
 # -- compiled kernel -----------------------------------------------------------------------
@@ -100,16 +117,23 @@ class ModelAidedParams:
 
 @njit(cache=True)
 def _rates(
-    omega: float, g: float, z2: float, u_b: float, vx: float, vx_dot: float, r: float, k: float
-) -> tuple[float, float, float]:
-    """(θ̇, ω̇, ġ) of the model (module docstring)."""
+    omega: float,
+    g: float,
+    z2: float,
+    u_b: float,
+    vx: float,
+    vx_dot: float,
+    r: float,
+    k: float,
+    cz: float,
+    dz: float,
+) -> tuple[float, float, float, float]:
+    """(θ̇, ω̇, ġ, ż2) of the model (module docstring)."""
     alpha = g - u_b
     if vx > MIN_SPEED_MPS:
         slip_rate = (r * alpha - r * omega * vx_dot / vx) / vx
-        g_dot = -k * z2 * slip_rate
-    else:
-        g_dot = 0.0
-    return omega, alpha, g_dot
+        return omega, alpha, -k * z2 * slip_rate, (cz * z2 + dz) * slip_rate
+    return omega, alpha, 0.0, 0.0
 
 
 @njit(cache=True)
@@ -123,92 +147,137 @@ def predict(
     vx_dot: float,
     r: float,
     k: float,
+    cz: float,
+    dz: float,
     q: np.ndarray,
 ) -> None:
     """Advance state ``x`` and covariance ``p`` by ``dt`` s in place (RK4, stiffness-bounded).
 
     The brake term (γ_b/I)·P_meas is ``u_b + du_b·τ`` at τ s into the step (the pressure
-    interpolated between its samples, see :meth:`ModelAidedFilter.set_inputs`).
+    interpolated between its samples, see :class:`ModelAidedFilter`). Only the motion block
+    (θ, ω, g, z2) has dynamics, so Φ differs from I there only and P is updated blockwise:
+    P_mm ← Φ P_mm Φᵀ, P_me ← Φ P_me, P_ee unchanged, plus Q h; Φ = exp(F h) to 4th order.
     """
     if dt <= 0.0:
         return
+    n_x = x.shape[0]
     v = vx if vx > MIN_SPEED_MPS else MIN_SPEED_MPS
-    rate = k * abs(x[3]) * r / v
+    rate = k * abs(x[XBS]) * r / v
     n = 1
     if rate * dt > STIFFNESS_STEP:
-        n = min(MAX_SUBSTEPS, int(math.ceil(rate * dt / STIFFNESS_STEP)))
+        n = min(MAX_SUBSTEPS, math.ceil(rate * dt / STIFFNESS_STEP))
     h = dt / n
-    f = np.zeros((N_STATES, N_STATES))
-    phi = np.empty((N_STATES, N_STATES))
-    tmp = np.empty((N_STATES, N_STATES))
+    m = N_MOTION
+    f = np.zeros((m, m))
+    phi = np.empty((m, m))
+    fphi = np.empty((m, m))
+    tmp = np.empty((m, n_x))
     coupled = vx > MIN_SPEED_MPS
+    f[0, 1] = 1.0
+    f[1, 2] = 1.0
     for i_step in range(n):
         th, om, g, z2 = x[0], x[1], x[2], x[3]
         ua = u_b + du_b * (i_step * h)
         um = ua + du_b * (0.5 * h)
         ue = ua + du_b * h
-        # Jacobian at the start of the sub-step: ∂(θ̇, ω̇, ġ)/∂(ω, g, z2)
-        f[0, 1] = 1.0
-        f[1, 2] = 1.0
+        # RK4 on (θ, ω, g, z2); the angle error is constant over the step
+        d1 = _rates(om, g, z2, ua, vx, vx_dot, r, k, cz, dz)
+        om_m, g_m, z2_m = om + 0.5 * h * d1[1], g + 0.5 * h * d1[2], z2 + 0.5 * h * d1[3]
+        d2 = _rates(om_m, g_m, z2_m, um, vx, vx_dot, r, k, cz, dz)
+        d3 = _rates(
+            om + 0.5 * h * d2[1], g + 0.5 * h * d2[2], z2 + 0.5 * h * d2[3], um, vx, vx_dot,
+            r, k, cz, dz,
+        )  # fmt: skip
+        d4 = _rates(om + h * d3[1], g + h * d3[2], z2 + h * d3[3], ue, vx, vx_dot, r, k, cz, dz)
+        # Jacobian ∂(θ̇, ω̇, ġ, ż2)/∂(ω, g, z2) at the sub-step's midpoint (the brake input
+        # ramps: F at the start would be first-order only)
         if coupled:
-            slip_rate = (r * (g - ua) - r * om * vx_dot / vx) / vx
-            f[2, 1] = k * z2 * r * vx_dot / (vx * vx)
-            f[2, 2] = -k * z2 * r / vx
+            slip_rate = (r * (g_m - um) - r * om_m * vx_dot / vx) / vx
+            dslip_domega = -r * vx_dot / (vx * vx)
+            f[2, 1] = -k * z2_m * dslip_domega
+            f[2, 2] = -k * z2_m * r / vx
             f[2, 3] = -k * slip_rate
-        # RK4 on (θ, ω, g); z2 and the eccentricity are constant over the step
-        d1 = _rates(om, g, z2, ua, vx, vx_dot, r, k)
-        d2 = _rates(om + 0.5 * h * d1[1], g + 0.5 * h * d1[2], z2, um, vx, vx_dot, r, k)
-        d3 = _rates(om + 0.5 * h * d2[1], g + 0.5 * h * d2[2], z2, um, vx, vx_dot, r, k)
-        d4 = _rates(om + h * d3[1], g + h * d3[2], z2, ue, vx, vx_dot, r, k)
+            f[3, 1] = (cz * z2_m + dz) * dslip_domega
+            f[3, 2] = (cz * z2_m + dz) * r / vx
+            f[3, 3] = cz * slip_rate
         x[0] = th + h / 6.0 * (d1[0] + 2.0 * d2[0] + 2.0 * d3[0] + d4[0])
         x[1] = om + h / 6.0 * (d1[1] + 2.0 * d2[1] + 2.0 * d3[1] + d4[1])
         x[2] = g + h / 6.0 * (d1[2] + 2.0 * d2[2] + 2.0 * d3[2] + d4[2])
-        # Φ = I + F h + ½ F² h²
-        for i in range(N_STATES):
-            for j in range(N_STATES):
+        x[3] = z2 + h / 6.0 * (d1[3] + 2.0 * d2[3] + 2.0 * d3[3] + d4[3])
+        # Φ = exp(F h) to 4th order, as accurate as the RK4 step: Horner form
+        # Φ = I + Fh (I + Fh/2 (I + Fh/3 (I + Fh/4)))
+        for i in range(m):
+            for j in range(m):
+                phi[i, j] = (1.0 if i == j else 0.0) + f[i, j] * h / 4.0
+        for order in (3.0, 2.0, 1.0):
+            for i in range(m):
+                for j in range(m):
+                    s = 0.0
+                    for l in range(m):
+                        s += f[i, l] * phi[l, j]
+                    fphi[i, j] = s
+            for i in range(m):
+                for j in range(m):
+                    phi[i, j] = (1.0 if i == j else 0.0) + fphi[i, j] * h / order
+        # rows 0..m-1 of Φ P
+        for i in range(m):
+            for j in range(n_x):
                 s = 0.0
-                for m in range(N_STATES):
-                    s += f[i, m] * f[m, j]
-                phi[i, j] = f[i, j] * h + 0.5 * s * h * h + (1.0 if i == j else 0.0)
-        # P ← Φ P Φᵀ + Q h
-        for i in range(N_STATES):
-            for j in range(N_STATES):
-                s = 0.0
-                for m in range(N_STATES):
-                    s += phi[i, m] * p[m, j]
+                for l in range(m):
+                    s += phi[i, l] * p[l, j]
                 tmp[i, j] = s
-        for i in range(N_STATES):
-            for j in range(i, N_STATES):
+        # P_mm = (Φ P)_mm Φᵀ, P_me = (Φ P)_me
+        for i in range(m):
+            for j in range(i, m):
                 s = 0.0
-                for m in range(N_STATES):
-                    s += tmp[i, m] * phi[j, m]
-                if i == j:
-                    s += q[i] * h
+                for l in range(m):
+                    s += tmp[i, l] * phi[j, l]
                 p[i, j] = s
                 p[j, i] = s
+            for j in range(m, n_x):
+                p[i, j] = tmp[i, j]
+                p[j, i] = tmp[i, j]
+        for i in range(n_x):
+            p[i, i] += q[i] * h
 
 
 @njit(cache=True)
 def update(
     x: np.ndarray, p: np.ndarray, hvec: np.ndarray, innovation: float, noise_var: float
 ) -> float:
-    """Scalar measurement update (Joseph-free, symmetric); returns the innovation's variance."""
-    ph = np.empty(N_STATES)
-    for i in range(N_STATES):
+    """Scalar measurement update (symmetric form); returns the innovation's variance."""
+    n_x = x.shape[0]
+    ph = np.empty(n_x)
+    for i in range(n_x):
         s = 0.0
-        for j in range(N_STATES):
+        for j in range(n_x):
             s += p[i, j] * hvec[j]
         ph[i] = s
     var = noise_var
-    for i in range(N_STATES):
+    for i in range(n_x):
         var += hvec[i] * ph[i]
-    for i in range(N_STATES):
+    for i in range(n_x):
         gain = ph[i] / var
         x[i] += gain * innovation
-        for j in range(i, N_STATES):
+        for j in range(i, n_x):
             p[i, j] -= gain * ph[j]
             p[j, i] = p[i, j]
     return var
+
+
+@njit(cache=True)
+def _angle_row(hvec: np.ndarray, phi_j: float, harmonics: int, parity: float) -> None:
+    """Fill the angle-error part of the measurement row at edge angle φ_j.
+
+    f(φ) = Σ_k a_k sin kφ + b_k cos kφ (+ d·(−1)^j with both edges): the row holds −∂f/∂(a, b, d).
+    """
+    for kk in range(harmonics):
+        order = kk + 1
+        hvec[N_MOTION + 2 * kk] = -math.sin(order * phi_j)
+        hvec[N_MOTION + 2 * kk + 1] = -math.cos(order * phi_j)
+    n_x = hvec.shape[0]
+    if n_x > N_MOTION + 2 * harmonics:
+        hvec[n_x - 1] = -parity
 
 
 @njit(cache=True)
@@ -217,39 +286,45 @@ def edge_step(
     p: np.ndarray,
     dt: float,
     phi_j: float,
+    parity: float,
+    harmonics: int,
     u_b: float,
     du_b: float,
     vx: float,
     vx_dot: float,
     r: float,
     k: float,
+    cz: float,
+    dz: float,
     q: np.ndarray,
     noise_var: float,
-) -> float:
-    """Predict ``dt`` s to an edge at nominal angle ``phi_j`` and update; returns the innovation.
+) -> tuple[float, float]:
+    """Predict ``dt`` s to an edge at nominal angle ``phi_j`` and update; returns the
+    innovation (rad) and its predicted standard deviation.
 
     ``dt`` < 0 (an edge older than the filter's time, e.g. delivered late): the angle at the
     edge is θ(t) + ω·dt to first order, so the measurement row gets dt in the ω column.
     """
     if dt > 0.0:
-        predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, q)
+        predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, cz, dz, q)
         lag = 0.0
     else:
         lag = dt
-    s = math.sin(phi_j)
-    c = math.cos(phi_j)
-    hvec = np.zeros(N_STATES)
+    n_x = x.shape[0]
+    hvec = np.zeros(n_x)
     hvec[0] = 1.0
     hvec[1] = lag
-    hvec[4] = -s
-    hvec[5] = -c
-    innovation = phi_j - (x[0] + lag * x[1] - x[4] * s - x[5] * c)
-    update(x, p, hvec, innovation, noise_var)
-    if x[3] > XBS_BOUND:
-        x[3] = XBS_BOUND
-    elif x[3] < -XBS_BOUND:
-        x[3] = -XBS_BOUND
-    return innovation
+    _angle_row(hvec, phi_j, harmonics, parity)
+    predicted = 0.0
+    for i in range(n_x):
+        predicted += hvec[i] * x[i]
+    innovation = phi_j - predicted
+    var = update(x, p, hvec, innovation, noise_var)
+    if x[XBS] > XBS_BOUND:
+        x[XBS] = XBS_BOUND
+    elif x[XBS] < -XBS_BOUND:
+        x[XBS] = -XBS_BOUND
+    return innovation, math.sqrt(var)
 
 
 @njit(cache=True)
@@ -258,28 +333,34 @@ def bound_step(
     p: np.ndarray,
     dt: float,
     phi_next: float,
+    parity: float,
+    harmonics: int,
     u_b: float,
     du_b: float,
     vx: float,
     vx_dot: float,
     r: float,
     k: float,
+    cz: float,
+    dz: float,
     q: np.ndarray,
     noise_var: float,
+    bound_var: float,
 ) -> bool:
-    """Predict ``dt`` s to a control instant; apply "no pulse yet" if the angle passed φ_{j+1}."""
-    predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, q)
-    s = math.sin(phi_next)
-    c = math.cos(phi_next)
-    seen = x[0] - x[4] * s - x[5] * c
+    """Predict ``dt`` s to a control instant; apply "no pulse yet" if the angle passed φ_{j+1}
+    (as a measurement of variance ``bound_var``)."""
+    predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, cz, dz, q)
+    n_x = x.shape[0]
+    hvec = np.zeros(n_x)
+    hvec[0] = 1.0
+    _angle_row(hvec, phi_next, harmonics, parity)
+    seen = 0.0
+    for i in range(n_x):
+        seen += hvec[i] * x[i]
     bound = phi_next + NO_PULSE_MARGIN * math.sqrt(noise_var)
     if seen <= bound:
         return False
-    hvec = np.zeros(N_STATES)
-    hvec[0] = 1.0
-    hvec[4] = -s
-    hvec[5] = -c
-    update(x, p, hvec, bound - seen, noise_var)
+    update(x, p, hvec, bound - seen, bound_var)
     return True
 
 
@@ -302,31 +383,32 @@ class ModelAidedFilter:
         self.params = p
         self._r = p.radius_m
         self._k = p.radius_m * p.vertical_load_n / p.inertia_kgm2  # R F_z / I
+        self._cz, self._dz = p.xbs_slope, p.xbs_offset  # ż2 = (c z2 + d) λ̇
         self._b = p.brake_gain_nm_per_pa / p.inertia_kgm2  # γ_b / I
+        self._tyre_bound = TYRE_BOUND_MU * self._k
         self._pitch = 2.0 * math.pi / p.edges_per_rev
+        self._lost = MAX_INNOVATION_PITCH * self._pitch
         self._noise_var = p.edge_noise_rad**2
-        self._q = np.array(
-            [
-                0.0,
-                p.accel_noise**2,
-                p.tyre_noise**2,
-                p.xbs_noise**2,
-                p.eccentricity_noise**2,
-                p.eccentricity_noise**2,
-            ]
-        )
-        self._x = np.zeros(N_STATES)
-        self._p = np.zeros((N_STATES, N_STATES))
-        self._ecc = np.zeros(2)
-        self._ecc_var = np.full(2, p.initial_eccentricity_std_rad**2)
+        self._bound_var = self._pitch**2 / 12.0  # "no pulse yet": anywhere in a pitch
+        n_x = p.n_states
+        self._q = np.zeros(n_x)
+        self._q[OMEGA] = p.accel_noise**2
+        self._q[TYRE] = p.tyre_noise**2
+        self._q[XBS] = p.xbs_noise**2
+        self._q[N_MOTION:] = p.angle_error_noise**2
+        self._x = np.zeros(n_x)
+        self._p = np.zeros((n_x, n_x))
+        self._err = np.zeros(n_x - N_MOTION)  # angle-error estimate kept across restarts
+        self._err_var = np.zeros(n_x - N_MOTION)
         self._t_s: float | None = None
+        self.last_innovation = 0.0  #: the latest edge's innovation over its predicted σ
         self.reset()
 
     def reset(self) -> None:
-        """Forget everything, the learned eccentricity too (the tooth index may have moved)."""
+        """Forget everything, the learned angle error too (the tooth index may have moved)."""
         self._t_s = None
-        self._ecc[:] = 0.0
-        self._ecc_var[:] = self.params.initial_eccentricity_std_rad**2
+        self._err[:] = 0.0
+        self._err_var[:] = self.params.initial_angle_error_std_rad**2
         self.stop()
         self._u_prev = self._u_next = 0.0  # (γ_b/I)·P at the previous and the coming instant
         self._t_ctrl: float | None = None  # the previous control instant
@@ -335,10 +417,10 @@ class ModelAidedFilter:
         self._vx_dot = 0.0
 
     def stop(self) -> None:
-        """Not tracking (standstill, gap, divergence): keep the eccentricity for the next start."""
-        if self._t_s is not None:
-            self._ecc[:] = self._x[ECC_S : ECC_C + 1]
-            self._ecc_var[:] = (self._p[ECC_S, ECC_S], self._p[ECC_C, ECC_C])
+        """Not tracking (standstill, gap, divergence): keep the angle error for the next start."""
+        if self._t_s is not None and np.isfinite(self._x).all():
+            self._err[:] = self._x[N_MOTION:]
+            self._err_var[:] = np.diag(self._p)[N_MOTION:]
         self._t_s = None
         self._index = 0
 
@@ -370,14 +452,17 @@ class ModelAidedFilter:
         x[OMEGA] = omega_radps
         x[TYRE] = alpha_radps2 + self._brake_term(t_s)[0]
         x[XBS] = p.initial_xbs
-        x[ECC_S : ECC_C + 1] = self._ecc
+        x[N_MOTION:] = self._err
         self._p[:] = 0.0
-        for i, var in enumerate(
-            (self._noise_var, 1.0, 100.0**2, p.initial_xbs_std**2, *self._ecc_var)
-        ):
+        for i, var in enumerate((self._noise_var, 1.0, 100.0**2, p.initial_xbs_std**2)):
             self._p[i, i] = var
+        for i, var in enumerate(self._err_var):
+            self._p[N_MOTION + i, N_MOTION + i] = var
         self._t_s = t_s
         self._index = index
+
+    def _parity(self, index: int) -> float:
+        return -1.0 if index % 2 else 1.0
 
     def edge(self, t_s: float, index: int) -> bool:
         """The edge of unwrapped ``index`` captured at ``t_s``; False if the filter diverged."""
@@ -385,14 +470,16 @@ class ModelAidedFilter:
             return False
         dt = t_s - self._t_s
         u_b, du_b = self._brake_term(self._t_s)
-        innovation = edge_step(
-            self._x, self._p, dt, index * self._pitch, u_b, du_b, self._vx, self._vx_dot,
-            self._r, self._k, self._q, self._noise_var,
+        innovation, sigma = edge_step(
+            self._x, self._p, dt, index * self._pitch, self._parity(index),
+            self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
+            self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
         )  # fmt: skip
         if dt > 0.0:
             self._t_s = t_s
         self._index = index
-        if not self._healthy() or abs(innovation) > MAX_INNOVATION_PITCH * self._pitch:
+        self.last_innovation = innovation / sigma  # normalised: ~N(0, 1) if Q and σ_φ fit
+        if not self._healthy() or abs(innovation) > self._lost:
             self.stop()
             return False
         return True
@@ -408,9 +495,12 @@ class ModelAidedFilter:
             dt = t_s - self._t_s
             if dt > 0.0:
                 u_b, du_b = self._brake_term(self._t_s)
+                nxt = self._index + 1
                 bound_step(
-                    self._x, self._p, dt, (self._index + 1) * self._pitch, u_b, du_b,
-                    self._vx, self._vx_dot, self._r, self._k, self._q, self._noise_var,
+                    self._x, self._p, dt, nxt * self._pitch, self._parity(nxt),
+                    self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
+                    self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
+                    self._bound_var,
                 )  # fmt: skip
                 self._t_s = t_s
             if self._healthy():
@@ -422,9 +512,14 @@ class ModelAidedFilter:
 
     def _healthy(self) -> bool:
         x = self._x
-        return bool(np.isfinite(x).all()) and x[OMEGA] >= 0.0 and self._p[OMEGA, OMEGA] < 1e6
+        return (
+            bool(np.isfinite(x).all())
+            and x[OMEGA] >= 0.0
+            and abs(x[TYRE]) < self._tyre_bound
+            and self._p[OMEGA, OMEGA] < 1e6
+        )
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of (θ, ω, g, z2, e_s, e_c)."""
+        """A copy of (θ, ω, g, z2, a_1, b_1, …, a_M, b_M[, d])."""
         return self._x.copy()

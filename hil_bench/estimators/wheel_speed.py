@@ -82,10 +82,13 @@ class WheelSpeedParams:
     inertia_kgm2: float = 1.2  #: I
     vertical_load_n: float = 3000.0  #: F_z
     brake_gain_nm_per_bar: float = 20.0  #: γ_b
+    model_harmonics: int = 2  #: harmonics of the code wheel's angle error in the filter
     model_edge_noise_rad: float = 3.0e-4  #: σ_φ of an edge's angle
     model_accel_noise: float = 30.0  #: √PSD of the ω̇ model error, rad/s²/√Hz
     model_tyre_noise: float = 300.0  #: √PSD of the tyre-term model error, rad/s³/√Hz
     model_xbs_noise: float = 300.0  #: √PSD of the XBS random walk, 1/(s·√Hz)
+    model_xbs_slope: float = 0.0  #: nominal c of ż2 = (c z2 + d) λ̇ (0, 0: random walk)
+    model_xbs_offset: float = 0.0  #: nominal d of ż2 = (c z2 + d) λ̇
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ValueError:
@@ -135,10 +138,13 @@ class WheelSpeedParams:
         number("inertia_kgm2", 0.0, 1.0e3)
         number("vertical_load_n", 0.0, 1.0e6)
         number("brake_gain_nm_per_bar", 0.0, 1.0e4)
+        integer("model_harmonics", 1, 8)
         number("model_edge_noise_rad", 0.0, 1.0)
         number("model_accel_noise", 0.0, 1.0e6)
         number("model_tyre_noise", 0.0, 1.0e8)
         number("model_xbs_noise", 0.0, 1.0e8)
+        number("model_xbs_slope", -1.0e4, 1.0e4)
+        number("model_xbs_offset", -1.0e4, 1.0e4)
 
     @property
     def edges_per_rev(self) -> int:
@@ -236,10 +242,14 @@ class WheelSpeedEstimator:
                     vertical_load_n=p.vertical_load_n,
                     brake_gain_nm_per_pa=p.brake_gain_nm_per_bar * 1e-5,
                     edges_per_rev=n_e,
+                    both_edges=p.edges == "both",
+                    angle_harmonics=min(p.model_harmonics, n_e // 2 - 1),
                     edge_noise_rad=p.model_edge_noise_rad,
                     accel_noise=p.model_accel_noise,
                     tyre_noise=p.model_tyre_noise,
                     xbs_noise=p.model_xbs_noise,
+                    xbs_slope=p.model_xbs_slope,
+                    xbs_offset=p.model_xbs_offset,
                 )
             )
             if p.method == "model_aided"

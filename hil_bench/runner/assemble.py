@@ -28,7 +28,7 @@ from hil_bench.plant.plant import Plant, PlantParams
 from hil_bench.plant.presets import plant_params_from_dict
 from hil_bench.plant.tyre import peak_mu
 from hil_bench.runner.controllers import build_controller
-from hil_bench.scenario.params import observer_params, wheel_speed_params
+from hil_bench.scenario.params import nominal_rig, observer_params, wheel_speed_params
 from hil_bench.scenario.schema import Scenario
 
 #: Plant time after the stop (v_x below the stop speed) that a braking run goes on for, so the
@@ -53,7 +53,8 @@ def fault_specs(scenario: Scenario) -> list[FaultSpec]:
 
 
 def xbs_rig(scenario: Scenario) -> XbsRig:
-    rig = scenario.rig
+    """The observers' rig constants: the ECU's nominal rig (``ecu.nominal``)."""
+    rig = nominal_rig(scenario)
     return XbsRig.from_bar(
         radius_m=rig.wheel.radius_m,
         inertia_kgm2=rig.wheel.inertia_kgm2,
@@ -76,9 +77,10 @@ def diagnostics_config(scenario: Scenario) -> DiagnosticsConfig:
     """What the ECU's plausibility checks know: rig constants and the encoder's tolerances.
 
     Tolerances follow docs/faults.md: 5× the pitch error std plus the pulse-width shift per
-    edge, 2× the sum of the harmonic amplitudes, and the highest harmonic order.
+    edge, 2× the sum of the harmonic amplitudes, and the highest harmonic order. All from the
+    ECU's nominal rig (``ecu.nominal``), never the plant's.
     """
-    rig = scenario.rig
+    rig = nominal_rig(scenario)
     enc = rig.encoder
     pitch_rad = 2 * math.pi / enc.teeth
     harmonics = [(int(k), abs(a)) for k, a, _ in enc.harmonics_rad]
@@ -105,16 +107,17 @@ def diagnostics_config(scenario: Scenario) -> DiagnosticsConfig:
 
 
 def build_ecu(scenario: Scenario) -> Ecu:
+    """The ECU: built from the nominal rig (``ecu.nominal``) only; the plant runs on ``rig``."""
     period = 1.0 / scenario.controller.rate_hz
-    rig = scenario.rig
+    rig = nominal_rig(scenario)
     obs = observers(scenario)
     setup = EcuSetup(
-        radius_m=scenario.rig.wheel.radius_m,
-        timer_tick_s=scenario.rig.encoder.timer_tick_s,
+        radius_m=rig.wheel.radius_m,
+        timer_tick_s=rig.encoder.timer_tick_s,
         control_period_s=period,
         braking_start_s=scenario.braking.start_s,
         stop_speed_mps=scenario.braking.stop_speed_mps,
-        max_pressure_bar=scenario.rig.brake.max_pressure_bar,
+        max_pressure_bar=rig.brake.max_pressure_bar,
         use_true_signals=scenario.controller.signals == "true",
     )
     return Ecu(

@@ -13,7 +13,7 @@ import dataclasses
 import importlib
 from typing import Any
 
-from hil_bench.scenario.schema import Scenario
+from hil_bench.scenario.schema import Rig, Scenario
 from hil_bench.scenario.sections import parse_section
 
 #: controller.type -> (controller class, its parameters dataclass), as "module:name"
@@ -55,12 +55,18 @@ def _fill(cls: type, derived: dict[str, Any], given: dict[str, Any]) -> dict[str
     return {k: v for k, v in derived.items() if k in names} | dict(given)
 
 
+def nominal_rig(scenario: Scenario) -> Rig:
+    """The rig as the ECU knows it: ``rig`` with ``ecu.nominal``'s keys (DESIGN §10)."""
+    return scenario.ecu.nominal.resolve(scenario.rig)
+
+
 def wheel_speed_params(scenario: Scenario) -> Any:
-    """``ecu.wheel_speed``: the ECU knows its encoder (teeth, edges, timer), not its errors."""
+    """``ecu.wheel_speed``: the ECU knows its nominal encoder (teeth, edges, timer) and rig."""
     from hil_bench.estimators.wheel_speed import WheelSpeedParams
 
-    enc = scenario.rig.encoder
-    wheel, brake = scenario.rig.wheel, scenario.rig.brake
+    rig = nominal_rig(scenario)
+    enc = rig.encoder
+    wheel, brake = rig.wheel, rig.brake
     derived = {"teeth": enc.teeth, "edges": enc.edges, "timer_tick_s": enc.timer_tick_s}
     # the model-aided method's nominal rig, and the method a braking scenario defaults to
     derived |= {
@@ -105,7 +111,7 @@ def controller_params(scenario: Scenario) -> Any:
     ctl = scenario.controller
     cls = load_ref(CONTROLLERS[ctl.type][1])
     derived = {
-        "max_pressure_bar": scenario.rig.brake.max_pressure_bar,
+        "max_pressure_bar": nominal_rig(scenario).brake.max_pressure_bar,
         "stop_speed_mps": scenario.braking.stop_speed_mps,
         "profile_bar": ((0.0, 0.0),)
         if ctl.profile_bar is None

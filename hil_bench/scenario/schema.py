@@ -13,7 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BeforeValidator, Field, PrivateAttr, model_validator
+from pydantic import (
+    AfterValidator,
+    BeforeValidator,
+    Field,
+    PrivateAttr,
+    create_model,
+    model_validator,
+)
 
 from hil_bench.plant.tyre import ROAD_PRESETS, BurckhardtParams, RoadSchedule
 from hil_bench.scenario.base import (
@@ -277,11 +284,71 @@ class Controller(Section):
         return self
 
 
+def _nominal_of(section: type[Section]) -> type[Section]:
+    """``section`` with every key optional: null (not given) means the rig's value."""
+    fields: dict[str, Any] = {
+        name: (
+            (
+                Annotated[(field.annotation, *field.metadata)]  # type: ignore[misc]
+                if field.metadata
+                else field.annotation
+            )
+            | None,
+            Field(
+                default=None,
+                description=f"nominal {field.description} (not given: the rig's value)",
+                json_schema_extra=field.json_schema_extra,
+            ),
+        )
+        for name, field in section.model_fields.items()
+    }
+    doc = f"The ECU's nominal value of each key of ``rig.{section.__name__.lower()}``."
+    return create_model(f"Nominal{section.__name__}", __base__=Section, __doc__=doc, **fields)
+
+
+NominalWheel = _nominal_of(Wheel)
+NominalBrake = _nominal_of(Brake)
+NominalEncoder = _nominal_of(Encoder)
+NominalSensors = _nominal_of(Sensors)
+
+
+class NominalRig(Section):
+    """All the ECU, its estimators and its diagnostics know of the rig (DESIGN §10): each key
+    defaults to the resolved ``rig``; a key given here models a calibration mismatch (the plant
+    runs on ``rig``)."""
+
+    wheel: NominalWheel = Field(default_factory=NominalWheel, description="nominal wheel")  # type: ignore[valid-type]
+    brake: NominalBrake = Field(default_factory=NominalBrake, description="nominal brake")  # type: ignore[valid-type]
+    encoder: NominalEncoder = Field(  # type: ignore[valid-type]
+        default_factory=NominalEncoder, description="nominal encoder"
+    )
+    sensors: NominalSensors = Field(  # type: ignore[valid-type]
+        default_factory=NominalSensors, description="nominal sensor noise levels"
+    )
+
+    def resolve(self, rig: Rig) -> Rig:
+        """``rig`` with the keys given here replaced: the rig as the ECU knows it."""
+        update = {}
+        for name in ("wheel", "brake", "encoder", "sensors"):
+            given = getattr(self, name).model_dump(exclude_none=True)
+            if given:
+                update[name] = getattr(rig, name).model_copy(update=given)
+        return rig.model_copy(update=update)
+
+
 class Ecu(Section):
     """Parameters of the ECU's estimators (each module documents its own keys)."""
 
+    nominal: NominalRig = Field(
+        default_factory=NominalRig,
+        description="the rig as the ECU knows it (calibration); default: the resolved rig",
+    )
+
     wheel_speed: dict[Str, Any] = Field(
-        default_factory=dict, description="wheel speed and acceleration estimator (Part II)"
+        default_factory=dict,
+        description="wheel speed and acceleration estimator (Part II; keys in "
+        "docs/estimators_wheel_speed.md); `method` defaults to `model_aided` when the "
+        "controller brakes (not `none`), else `compensated`",
     )
     xbs_observer: dict[Str, Any] = Field(default_factory=dict, description="XBS observers (Part I)")
 

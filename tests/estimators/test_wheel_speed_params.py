@@ -19,8 +19,16 @@ def test_defaults_are_valid_and_units_are_in_the_names() -> None:
             "edge_ratio_tolerance",
             "adaptation_gate",
             "rls_initial_covariance",
+            # the model-aided filter's noise spectral densities (unit per √Hz in their
+            # comments) and the dimensionless coefficients of ż2 = (c z2 + d) λ̇
+            "model_accel_noise",
+            "model_tyre_noise",
+            "model_xbs_noise",
+            "model_xbs_slope",
+            "model_xbs_offset",
         ):  # the dimensionless ones say what they are; the others carry a unit
-            assert f.name.rsplit("_", 1)[-1] in ("s", "radps", "rev", "frac"), f.name
+            unit = f.name.rsplit("_", 1)[-1]
+            assert unit in ("s", "radps", "rev", "frac", "rad", "m", "kgm2", "n", "bar"), f.name
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.teeth = 30  # type: ignore[misc]
 
@@ -28,7 +36,9 @@ def test_defaults_are_valid_and_units_are_in_the_names() -> None:
 @pytest.mark.parametrize(
     ("field", "value", "expected"),
     [
-        ("method", "kalman", "one of compensated, raw, notch, tooth_table"),
+        ("method", "kalman", "one of compensated, raw, notch, tooth_table, model_aided"),
+        ("model_harmonics", 0, "an integer in [1, 8]"),
+        ("vertical_load_n", 0.0, "a number in (0.0, 1000000.0]"),
         ("edges", "falling", "one of rising, both"),
         ("teeth", 0, "an integer in [4, 10000]"),
         ("teeth", 60.0, "an integer in [4, 10000]"),
