@@ -366,6 +366,24 @@ def bound_step(
 
 # -- step object ---------------------------------------------------------------------------
 
+_warm = False
+
+
+def warm_up() -> None:
+    """Load (or compile) the kernel now, not at the first edge: with a warm cache this costs
+    ≈ 1 s once per process, which inside a real-time control loop would be a 1 s stall."""
+    global _warm
+    if _warm:
+        return
+    for n_x in (6, 7, 8, 9):  # the state sizes: 1 or 2 harmonics, with or without duty cycle
+        x, p, q = np.zeros(n_x), np.eye(n_x), np.zeros(n_x)
+        x[OMEGA] = 10.0
+        edge_step(x, p, 1e-3, 0.1, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
+                  750.0, 0.0, 0.0, q, 1e-8)  # fmt: skip
+        bound_step(x, p, 1e-3, 0.2, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
+                   750.0, 0.0, 0.0, q, 1e-8, 1e-4)  # fmt: skip
+    _warm = True
+
 
 class ModelAidedFilter:
     """The filter of the module docstring: ``start`` from a fit, then ``edge`` and ``advance``.
@@ -402,6 +420,7 @@ class ModelAidedFilter:
         self._err_var = np.zeros(n_x - N_MOTION)
         self._t_s: float | None = None
         self.last_innovation = 0.0  #: the latest edge's innovation over its predicted σ
+        warm_up()
         self.reset()
 
     def reset(self) -> None:
