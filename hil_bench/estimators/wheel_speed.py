@@ -33,14 +33,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 from hil_bench.estimators.edge_unwrap import EdgeSequencer
 from hil_bench.estimators.encoder_compensation import EncoderCompensator
-from hil_bench.estimators.model_aided import ModelAidedFilter, ModelAidedParams
 from hil_bench.estimators.notch import TrackingNotch
 from hil_bench.estimators.timestamping import FitMode, PolyFit, TimeStampingFit
 from hil_bench.estimators.tooth_table import ToothTable
 from hil_bench.messages import TIMER_BITS, EncoderEdge
+
+if TYPE_CHECKING:
+    from hil_bench.estimators.model_aided import ModelAidedFilter
 
 METHODS = ("compensated", "raw", "notch", "tooth_table", "model_aided")
 EDGE_MODES = ("rising", "both")
@@ -234,8 +237,12 @@ class WheelSpeedEstimator:
             else None
         )
         self._corrected = new_fit() if p.method == "tooth_table" else None
-        self._model = (
-            ModelAidedFilter(
+        self._model: ModelAidedFilter | None = None
+        if p.method == "model_aided":
+            # imported here: numba costs ≈ 1 s of start-up that the other methods need not pay
+            from hil_bench.estimators.model_aided import ModelAidedFilter, ModelAidedParams
+
+            self._model = ModelAidedFilter(
                 ModelAidedParams(
                     radius_m=p.radius_m,
                     inertia_kgm2=p.inertia_kgm2,
@@ -252,9 +259,6 @@ class WheelSpeedEstimator:
                     xbs_offset=p.model_xbs_offset,
                 )
             )
-            if p.method == "model_aided"
-            else None
-        )
         if p.method == "notch":
             self._notches = (
                 TrackingNotch(p.notch_harmonics, p.notch_bandwidth_frac, p.freeze_speed_radps),
