@@ -10,12 +10,17 @@ import numpy as np
 import pytest
 
 from hil_bench.bench.abs import (
+    MISMATCH_FACTORS,
+    MISMATCH_KEYS,
     PLOTS,
     ROW_KEYS,
     Case,
     bench_cases,
+    best_shift,
     fit_window_s,
+    format_mismatch_table,
     format_table,
+    mismatch_cases,
     post_jump_mae,
     reconvergence_time_s,
     run_abs_bench,
@@ -65,11 +70,11 @@ def test_fit_window_duration(scenarios_dir: Path) -> None:
     assert fit_window_s(uncapped, omega) == pytest.approx([16 / 60, 1.6 / 60])
     capped = load_scenario(dry, ["ecu.wheel_speed={fit_events: 16, fit_window_max_s: 0.03}"])
     assert fit_window_s(capped, omega) == pytest.approx([0.03, 1.6 / 60])
-    # the shipped ABS scenario caps the window at 20 ms
-    assert fit_window_s(load_scenario(dry), omega) == pytest.approx([0.02, 0.02])
+    # the shipped ABS scenario has no override since issue 11: the 30-edge default fit
+    assert fit_window_s(load_scenario(dry), omega) == pytest.approx([30 / 60, 3.0 / 60])
     # both edges counted: 120 edges per revolution
     both = load_scenario(scenarios_dir / "abs_perturbed_measurements.yaml")
-    assert fit_window_s(both, omega[:1]) == pytest.approx([16 / 120])
+    assert fit_window_s(both, omega[:1]) == pytest.approx([30 / 120])
 
 
 def test_bench_cases_cover_every_abs_scenario_once(scenarios_dir: Path) -> None:
@@ -118,7 +123,50 @@ def test_one_short_mu_jump_run(scenarios_dir: Path, tmp_path: Path) -> None:
         assert conv is None or 0.0 <= conv <= 0.3 - 0.05
     assert 0.0 < row["z1_rms_mps2"] < 100.0 and 0.0 < row["z1_rmse_mps2"] < 100.0
     assert 0.0 <= row["long_window_share"] <= 1.0
+    assert 0.0 < row["z1_rmse_fast_shifted_mps2"] <= row["z1_rmse_fast_mps2"] < 100.0
+    assert abs(row["z1_best_shift_ms"]) <= 10.0
+    assert row["false_flag_periods"] == 0  # a fault-free scenario on its own nominal rig
     assert len(row["theta_final"]) == len(row["theta_final_true_z1"]) == 2
     assert (tmp_path / PLOTS[(case.file.stem, case.controller, case.signals)]).stat().st_size > 1e4
     text = format_table([row])
     assert text.count("| abs_mu_jump_wet_dry | xbs_hybrid | estimated |") == 3
+
+
+def test_best_shift_finds_a_known_delay() -> None:
+    """A 3-period-late copy of a signal: shift +3 periods, zero error; a mask limits the score."""
+    rng = np.random.default_rng(1)
+    truth = np.cumsum(rng.normal(size=400))
+    late = np.concatenate([np.zeros(3), truth[:-3]])
+    shift, rmse = best_shift(late, truth, np.arange(400) > 20, 1e-3)
+    assert shift == pytest.approx(3e-3) and rmse == pytest.approx(0.0, abs=1e-12)
+    early = np.concatenate([truth[2:], np.zeros(2)])
+    shift, _ = best_shift(early, truth, np.arange(400) < 380, 1e-3)
+    assert shift == pytest.approx(-2e-3)
+    assert best_shift(truth, truth, np.zeros(400, dtype=bool), 1e-3) is None
+
+
+def test_mismatch_cases_set_one_nominal_key_each(scenarios_dir: Path) -> None:
+    cases = mismatch_cases(scenarios_dir)
+    assert len(cases) == 1 + len(MISMATCH_KEYS) * len(MISMATCH_FACTORS)
+    assert cases[0][1] == 1.0 and cases[0][2].extra == ()
+    rig = load_scenario(scenarios_dir / "abs_dry_asphalt.yaml").rig
+    folders = set()
+    for key, factor, case in cases[1:]:
+        (override,) = case.extra
+        assert override.startswith(f"ecu.nominal.{key}=")
+        section, name = key.split(".")
+        nominal = getattr(getattr(case.load().ecu.nominal, section), name)
+        assert nominal == pytest.approx(factor * getattr(getattr(rig, section), name))
+        assert case.load().rig == rig  # the plant is not touched
+        folders.add(case.folder)
+    assert len(folders) == len(cases) - 1  # each run its own folder
+
+
+def test_mismatch_table_reports_the_efficiency_change() -> None:
+    base = {k: None for k in ROW_KEYS} | {"stopped": True, "wheel_lock_s": 0.0}
+    rows = [
+        base | {"key": "(matched)", "factor": 1.0, "efficiency": 0.92, "false_flag_periods": 0},
+        base | {"key": "wheel.radius_m", "factor": 1.1, "efficiency": 0.9, "false_flag_periods": 7},
+    ]
+    text = format_mismatch_table(rows)
+    assert "| wheel.radius_m | 1.1 | 0.900 | -0.020 |" in text and text.endswith("| 7 |")
