@@ -132,13 +132,15 @@ class Ecu:
             plant_watchdog=period_end.watchdog,
         )
         degraded = diagnosis.degraded
-        self.wheel_speed.push_edges(edges)
-        wheel = self.wheel_speed.estimate(t_s)
         v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
         drum = self.drum_speed.step(v_mps)
         p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
         if p_bar is not None:
             self._pressure_bar = p_bar
+        # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
+        self.wheel_speed.set_inputs(self._pressure_bar * 1e5, drum.vx_mps, drum.vx_dot_mps2)
+        self.wheel_speed.push_edges(edges)
+        wheel = self.wheel_speed.estimate(t_s)
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
 
         # slides: z1 = R ω̇ − v̇_x (wheel acceleration offset), from Part II and the drum speed

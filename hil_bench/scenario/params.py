@@ -13,7 +13,7 @@ import dataclasses
 import importlib
 from typing import Any
 
-from hil_bench.scenario.schema import Scenario
+from hil_bench.scenario.schema import Rig, Scenario
 from hil_bench.scenario.sections import parse_section
 
 #: controller.type -> (controller class, its parameters dataclass), as "module:name"
@@ -55,14 +55,41 @@ def _fill(cls: type, derived: dict[str, Any], given: dict[str, Any]) -> dict[str
     return {k: v for k, v in derived.items() if k in names} | dict(given)
 
 
+def nominal_rig(scenario: Scenario) -> Rig:
+    """The rig as the ECU knows it: ``rig`` with ``ecu.nominal``'s keys (DESIGN §10)."""
+    return scenario.ecu.nominal.resolve(scenario.rig)
+
+
 def wheel_speed_params(scenario: Scenario) -> Any:
-    """``ecu.wheel_speed``: the ECU knows its encoder (teeth, edges, timer), not its errors."""
+    """``ecu.wheel_speed``: the ECU knows its nominal encoder (teeth, edges, timer) and rig."""
     from hil_bench.estimators.wheel_speed import WheelSpeedParams
 
-    enc = scenario.rig.encoder
+    rig = nominal_rig(scenario)
+    enc = rig.encoder
+    wheel, brake = rig.wheel, rig.brake
     derived = {"teeth": enc.teeth, "edges": enc.edges, "timer_tick_s": enc.timer_tick_s}
+    # the model-aided method's nominal rig, and the method a braking scenario defaults to
+    derived |= {
+        "method": DEFAULT_METHOD_BRAKING if braking(scenario) else DEFAULT_METHOD_FREE_ROLLING,
+        "radius_m": wheel.radius_m,
+        "inertia_kgm2": wheel.inertia_kgm2,
+        "vertical_load_n": wheel.vertical_load_n,
+        "brake_gain_nm_per_bar": brake.gain_nm_per_bar,
+    }
     section = _fill(WheelSpeedParams, derived, scenario.ecu.wheel_speed)
     return parse_section(WheelSpeedParams, section, _file(scenario), "ecu.wheel_speed")
+
+
+#: ``ecu.wheel_speed.method`` when the scenario brakes (a controller other than ``none``): the
+#: model-aided filter (docs/results/xbs_abs.md); without a brake the compensated fit, whose
+#: encoder compensation the Part II references measure (docs/results/wheel_speed.md).
+DEFAULT_METHOD_BRAKING = "model_aided"
+DEFAULT_METHOD_FREE_ROLLING = "compensated"
+
+
+def braking(scenario: Scenario) -> bool:
+    """The scenario commands the brake (its controller is not ``none``)."""
+    return scenario.controller.type != "none"
 
 
 def observer_params(scenario: Scenario) -> tuple[Any, Any]:
@@ -94,7 +121,7 @@ def controller_params(scenario: Scenario) -> Any:
     ctl = scenario.controller
     cls = load_ref(CONTROLLERS[ctl.type][1])
     derived = {
-        "max_pressure_bar": scenario.rig.brake.max_pressure_bar,
+        "max_pressure_bar": nominal_rig(scenario).brake.max_pressure_bar,
         "stop_speed_mps": scenario.braking.stop_speed_mps,
         "profile_bar": ((0.0, 0.0),)
         if ctl.profile_bar is None
