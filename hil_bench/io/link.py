@@ -19,6 +19,7 @@ importing this module imports neither python-can nor Zenoh.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import threading
 import time
@@ -35,6 +36,7 @@ from hil_bench.messages import BrakeCommand, EcuEstimates, SensorFrame, Truth
 
 if TYPE_CHECKING:
     from hil_bench.io.codec import FrameDecoder, FrameEncoder
+    from hil_bench.io.frame_log import FrameLog
     from hil_bench.io.recording import BusRecorder
 
 #: transport name -> "module:class", imported on first use
@@ -44,7 +46,9 @@ TRANSPORTS: dict[str, str] = {
     "zenoh": "hil_bench.io.zenoh_link:ZenohLink",
 }
 
-#: role -> (publish, subscribe). Truth reaches the monitor only.
+#: role -> (publish, subscribe). Truth reaches the monitor only. ``monitor`` taps every frame
+#: (tests, third-party tools); ``observer`` is the monitor process's live path: observation
+#: and lifecycle only, so it puts no load on the control stream (DESIGN §10).
 ROLES: dict[str, tuple[tuple[type | str, ...], tuple[type | str, ...]]] = {
     "plant": (
         (SensorFrame, Truth, "HeartbeatPlant"),
@@ -57,6 +61,10 @@ ROLES: dict[str, tuple[tuple[type | str, ...], tuple[type | str, ...]]] = {
     "monitor": (
         ("HeartbeatMonitor",),
         (SensorFrame, BrakeCommand, EcuEstimates, Truth, "HeartbeatPlant", "HeartbeatEcu"),
+    ),
+    "observer": (
+        ("HeartbeatMonitor",),
+        (EcuEstimates, Truth, "HeartbeatPlant", "HeartbeatEcu"),
     ),
 }
 
@@ -98,7 +106,7 @@ def open_link(
     role: str | None = None,
     publish: Iterable[type | str] = (),
     subscribe: Iterable[type | str] = (),
-    recorder: BusRecorder | None = None,
+    recorder: BusRecorder | FrameLog | None = None,
     source: str = "transport",
 ) -> Link:
     """Open a link of transport ``kind`` for a role or explicit publish/subscribe sets.
@@ -135,7 +143,7 @@ class Link(ABC):
         *,
         publish: Iterable[type | str] = (),
         subscribe: Iterable[type | str] = (),
-        recorder: BusRecorder | None = None,
+        recorder: BusRecorder | FrameLog | None = None,
         source: str = "transport",
     ) -> None:
         from hil_bench.io import codec  # cantools: only when a link is made
@@ -210,6 +218,8 @@ class Link(ABC):
     def close(self) -> None:
         if self._opened_ns is None or self._closed_ns is not None:
             return
+        with contextlib.suppress(Exception):  # a transport already gone must not stop the close
+            self._flush()
         self._closed_ns = time.monotonic_ns()
         with _OPEN_LOCK:
             _OPEN.discard(self)
@@ -264,11 +274,24 @@ class Link(ABC):
             by_frame[self._names[frame_id]] += 1
         if self.tx_filter is not None:
             frames = [Frame(i, d) for i, d in self.tx_filter(list(frames))]
-        if self.recorder is not None:
-            for frame_id, data in frames:
-                self.recorder.record(frame_id, data, frame_id in self._fd_ids, rx=False)
+        recorder = self.recorder
+        if recorder is not None and frames:
+            record_sent = getattr(recorder, "record_sent", None)
+            if record_sent is not None:  # a FrameLog: one time stamp per send call
+                record_sent(frames, self._fd_ids)
+            else:
+                for frame_id, data in frames:
+                    recorder.record(frame_id, data, frame_id in self._fd_ids, rx=False)
         if frames:
             self._send_bytes(frames)
+
+    def flush(self) -> None:
+        """Send what the transport holds for batching (observation frames) now."""
+        if self.is_open:
+            self._flush()
+
+    def _flush(self) -> None:  # noqa: B027 - an optional hook, like python-can's flush_tx_buffer
+        """Transport hook: put held frames on the wire (default: nothing is held)."""
 
     def recv(self, timeout_s: float = 0.0) -> Any | None:
         """The next message, or None if none completes within ``timeout_s`` (0: poll)."""
@@ -299,8 +322,9 @@ class Link(ABC):
                 continue
             if frame_id in self._publish_ids:  # our own frame looped back (udp_multicast)
                 continue
-            if self.recorder is not None:
-                self.recorder.record(frame_id, data, frame_id in self._fd_ids, rx=True)
+            recorder = self.recorder
+            if recorder is not None and getattr(recorder, "records_rx", True):
+                recorder.record(frame_id, data, frame_id in self._fd_ids, rx=True)
             if timing is not None and frame_id in self._subscribe_ids:
                 stats.wire_time_s += self._frame_time(frame_id, data, timing)  # type: ignore[operator]
             msgs = self._decoder.decode(frame_id, data)

@@ -1,16 +1,24 @@
-"""The ``zenoh`` transport: Eclipse Zenoh 1.x publish/subscribe, one key per frame type.
+"""The ``zenoh`` transport: Eclipse Zenoh 1.x publish/subscribe, one put per period and lane.
 
-Keys are ``<key_prefix>/<frame>`` (``hil/tudelft/EncoderEdge``, ``hil/tudelft/TruthA``, ...);
-the payload is the encoded frame, the same bytes as on CAN. One ``send`` call that produces
-several frames of one fixed-length type in a row (the edges of a period) publishes them in
-one put, concatenated; the subscriber splits them by the frame length from the DBC.
-EncoderEdgesFD frames have a variable length and go one per put.
+Frames travel in **lanes**, one key each (``<key_prefix>/<lane>``): ``sensors`` (a period's
+edges, pressure, drum speed and period marker, from the plant), ``command`` (the ECU's brake
+command), ``heartbeat`` (every node's), and the observation lanes ``truth`` and ``estimates``.
+A payload is a batch of DBC frames, each as ``frame ID (uint16 LE), length (uint8), data`` —
+the same bytes as on CAN — so one ``send`` of a period is one put, and one codec serves both
+links.
 
-Defaults (DESIGN §4, §8): peer mode, listening on loopback only, multicast scouting off,
-reliable delivery with ``CongestionControl.BLOCK`` on every stream (the monitor's metrics
-need every frame), express (no batching delay). Priorities follow the CAN IDs: commands
-``REAL_TIME``, sensor frames ``INTERACTIVE_HIGH`` (one priority, so that a period's frames
-keep their order), heartbeats ``DATA_HIGH``, estimates and truth ``DATA``.
+Two classes of lanes (DESIGN §10, control path vs observation):
+
+- **control** (sensors, command, heartbeat): reliable, ``CongestionControl.BLOCK`` (the
+  default DROP loses data under load: 4,935 of 5,000 messages at 5 kHz, DESIGN §4), one put
+  per ``send`` call. Priorities follow the CAN IDs: command ``REAL_TIME``, sensors
+  ``INTERACTIVE_HIGH``, heartbeats ``DATA_HIGH``.
+- **observation** (truth, estimates): ``CongestionControl.DROP`` at priority ``DATA``, held and
+  put as one batch every ``observation_batch_s`` (20 ms): a slow monitor loses live rows
+  (counted by the monitor) and never back-pressures the loop; the lossless record is each
+  node's own :class:`~hil_bench.io.frame_log.FrameLog`.
+
+Defaults (DESIGN §4, §8): peer mode, listening on loopback only, multicast scouting off.
 """
 
 from __future__ import annotations
@@ -18,29 +26,45 @@ from __future__ import annotations
 import json
 import queue
 import re
+import struct
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import zenoh
 
-from hil_bench.io.codec import EDGE_BATCH_FRAME, LAYOUTS
+from hil_bench.io.codec import LAYOUTS
 from hil_bench.io.frame import Frame
 from hil_bench.io.link import Link, LinkConfigError
 
 MODES = ("peer", "client", "router")
 CONNECT_RETRY = {"period_init_ms": 50, "period_max_ms": 1000, "period_increase_factor": 2.0}
-_PRIORITY = {
-    "BrakeCommand": zenoh.Priority.REAL_TIME,
-    "HeartbeatPlant": zenoh.Priority.DATA_HIGH,
-    "HeartbeatEcu": zenoh.Priority.DATA_HIGH,
-    "HeartbeatMonitor": zenoh.Priority.DATA_HIGH,
-    "EcuEstimatesA": zenoh.Priority.DATA,
-    "EcuEstimatesB": zenoh.Priority.DATA,
-    "TruthA": zenoh.Priority.DATA,
-    "TruthB": zenoh.Priority.DATA,
+#: lane -> (frames, priority, observation?)
+LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
+    "command": (("BrakeCommand",), zenoh.Priority.REAL_TIME, False),
+    "sensors": (
+        (
+            "EncoderEdge",
+            "EncoderEdgesFD",
+            "PressureSensor",
+            "DrumSpeed",
+            "PeriodClock",
+            "PeriodEnd",
+        ),
+        zenoh.Priority.INTERACTIVE_HIGH,
+        False,
+    ),
+    "heartbeat": (
+        ("HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor"),
+        zenoh.Priority.DATA_HIGH,
+        False,
+    ),
+    "estimates": (("EcuEstimatesA", "EcuEstimatesB"), zenoh.Priority.DATA, True),
+    "truth": (("TruthA", "TruthB"), zenoh.Priority.DATA, True),
 }
-_SENSOR_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
+#: frame name -> its lane
+LANE_OF = {frame: lane for lane, (frames, _, _) in LANES.items() for frame in frames}
+_HEADER = struct.Struct("<HB")  # frame ID, length
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
 _KEY_PREFIX = re.compile(r"^[^/*$?#\s]+(/[^/*$?#\s]+)*$")  # no wildcards, no empty chunks
 
@@ -75,6 +99,28 @@ def open_router(listen: Sequence[str], extra: Mapping[str, Any] | None = None) -
     return zenoh.open(session_config("router", listen, (), gossip=True, extra=extra))
 
 
+def pack_batch(frames: Sequence[Frame]) -> bytes:
+    """One payload of frames: ``ID (uint16 LE), length (uint8), data`` each."""
+    header = _HEADER.pack
+    return b"".join(header(f.frame_id, len(f.data)) + f.data for f in frames)
+
+
+def unpack_batch(payload: bytes) -> list[Frame] | None:
+    """The frames of a payload, or None if it is not a well-formed batch."""
+    out = []
+    i, n, size = 0, len(payload), _HEADER.size
+    while i < n:
+        if i + size > n:
+            return None
+        frame_id, length = _HEADER.unpack_from(payload, i)
+        i += size
+        if i + length > n:
+            return None
+        out.append(Frame(frame_id, payload[i : i + length]))
+        i += length
+    return out
+
+
 class ZenohLink(Link):
     """Zenoh link. Config keys: see DEFAULTS and docs/links.md."""
 
@@ -85,7 +131,9 @@ class ZenohLink(Link):
         "connect": [],
         "key_prefix": "hil/tudelft",
         "gossip": True,
-        "congestion_control": "block",
+        "congestion_control": "block",  # control lanes
+        "observation_congestion_control": "drop",  # truth and estimates
+        "observation_batch_s": 0.02,  # observation frames are put together this often
         "express": False,  # batching halves the cost of a put (docs/links.md); see bench links
         "zenoh": {},  # extra Zenoh config: path -> JSON value
     }
@@ -103,61 +151,65 @@ class ZenohLink(Link):
                 repr(cfg["key_prefix"]),
                 self.source,
             )
-        if cfg["congestion_control"] not in _CONGESTION:
+        for key in ("congestion_control", "observation_congestion_control"):
+            if cfg[key] not in _CONGESTION:
+                raise LinkConfigError(key, "block or drop", repr(cfg[key]), self.source)
+        if cfg["observation_batch_s"] < 0:
             raise LinkConfigError(
-                "congestion_control", "block or drop", repr(cfg["congestion_control"]), self.source
+                "observation_batch_s", "a time ≥ 0 s", repr(cfg["observation_batch_s"]), self.source
             )
         if cfg["mode"] == "client" and not cfg["connect"]:
             raise LinkConfigError("connect", "a router endpoint in client mode", "[]", self.source)
 
-    def key(self, frame_name: str) -> str:
-        """The key expression of one frame type."""
-        return f"{self.config['key_prefix']}/{frame_name}"
+    def key(self, lane: str) -> str:
+        """The key expression of one lane (``sensors``, ``command``, ``truth``, ...)."""
+        return f"{self.config['key_prefix']}/{lane}"
 
     def _open(self) -> None:
         cfg = self.config
         self._inbox: queue.SimpleQueue[tuple[int, bytes, int]] = queue.SimpleQueue()
-        self._publishers: dict[int, zenoh.Publisher] = {}
+        self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
+        self._held: list[Frame] = []  # observation frames waiting for their batch
+        self._held_since = 0.0
+        self._batch_s = float(cfg["observation_batch_s"])
         self._session: zenoh.Session | None = zenoh.open(
             session_config(cfg["mode"], cfg["listen"], cfg["connect"], cfg["gossip"], cfg["zenoh"])
         )
-        congestion = _CONGESTION[cfg["congestion_control"]]
-        for name in sorted(self.publish):
-            layout = LAYOUTS[name]
-            self._publishers[layout.frame_id] = self._session.declare_publisher(
-                self.key(name),
-                congestion_control=congestion,
-                priority=_PRIORITY.get(name, _SENSOR_PRIORITY),
+        self._lane_by_id = {LAYOUTS[n].frame_id: lane for n, lane in LANE_OF.items()}
+        self._observation_ids = frozenset(
+            LAYOUTS[n].frame_id for n, lane in LANE_OF.items() if LANES[lane][2]
+        )
+        for lane in sorted({LANE_OF[n] for n in self.publish}):
+            _, priority, observation = LANES[lane]
+            congestion = cfg[
+                "observation_congestion_control" if observation else "congestion_control"
+            ]
+            self._publishers[lane] = self._session.declare_publisher(
+                self.key(lane),
+                congestion_control=_CONGESTION[congestion],
+                priority=priority,
                 express=cfg["express"],
                 reliability=zenoh.Reliability.RELIABLE,
             )
-        for name in sorted(self.subscribe):
+        for lane in sorted({LANE_OF[n] for n in self.subscribe}):
             self._subscribers.append(
                 self._session.declare_subscriber(
-                    self.key(name), zenoh.handlers.Callback(self._callback(name), indirect=False)
+                    self.key(lane), zenoh.handlers.Callback(self._on_sample, indirect=False)
                 )
             )
-        self._fixed_length = {
-            f.frame_id: f.length for f in LAYOUTS.values() if f.name != EDGE_BATCH_FRAME
-        }
 
-    def _callback(self, name: str) -> Any:
-        layout = LAYOUTS[name]
-        frame_id = layout.frame_id
-        length = 0 if name == EDGE_BATCH_FRAME else layout.length
-        inbox = self._inbox
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            now = time.monotonic_ns()
-            payload = sample.payload.to_bytes()
-            if length and payload and len(payload) % length == 0:
-                for start in range(0, len(payload), length):
-                    inbox.put((frame_id, payload[start : start + length], now))
-            else:  # one frame, or garbage that the decoder will count as corrupt
-                inbox.put((frame_id, payload, now))
-
-        return on_sample
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        now = time.monotonic_ns()
+        frames = unpack_batch(sample.payload.to_bytes())
+        put = self._inbox.put
+        if frames is None:
+            put((-1, b"", now))  # counted as corrupt
+            return
+        wanted = self._subscribe_ids
+        for frame_id, data in frames:
+            if frame_id in wanted:
+                put((frame_id, data, now))
 
     def _close(self) -> None:
         for sub in getattr(self, "_subscribers", ()):
@@ -172,19 +224,30 @@ class ZenohLink(Link):
             self._session = None
 
     def _send_bytes(self, frames: Sequence[Frame]) -> None:
-        publishers = self._publishers
-        fixed = self._fixed_length
-        i, n = 0, len(frames)
-        while i < n:
-            frame_id, data = frames[i]
-            j = i + 1
-            if frame_id in fixed:
-                while j < n and frames[j].frame_id == frame_id:
-                    j += 1
-                if j > i + 1:
-                    data = b"".join(f.data for f in frames[i:j])
-            publishers[frame_id].put(data)
-            i = j
+        lanes: dict[str, list[Frame]] = {}
+        observation = self._observation_ids
+        lane_by_id = self._lane_by_id
+        for frame in frames:
+            if frame.frame_id in observation:
+                if not self._held:
+                    self._held_since = time.monotonic()
+                self._held.append(frame)
+            else:
+                lanes.setdefault(lane_by_id[frame.frame_id], []).append(frame)
+        for lane, batch in lanes.items():  # in order of each lane's first frame
+            self._publishers[lane].put(pack_batch(batch))
+        if self._held and time.monotonic() - self._held_since >= self._batch_s:
+            self._flush()
+
+    def _flush(self) -> None:
+        held, self._held = getattr(self, "_held", []), []
+        if not held:
+            return
+        lanes: dict[str, list[Frame]] = {}
+        for frame in held:
+            lanes.setdefault(self._lane_by_id[frame.frame_id], []).append(frame)
+        for lane, batch in lanes.items():
+            self._publishers[lane].put(pack_batch(batch))
 
     def _recv_bytes(self, timeout_s: float) -> tuple[int, bytes, int] | None:
         try:

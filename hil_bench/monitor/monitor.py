@@ -7,7 +7,6 @@ cost of imperfect sensing is visible in the summary (``xbs_rmse.*_true_z1``).
 
 from __future__ import annotations
 
-import bisect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -71,7 +70,21 @@ class Monitor:
         self.link_stats: dict[str, dict[str, Any]] = {}
         #: what the link-fault injectors did, per direction (reported next to the link counts)
         self.injected: dict[str, dict[str, int]] = {}
-        self._streamed = 0  #: rows already sent to Rerun
+        self._streamed: set[int] = set()  #: steps already sent to Rerun
+        self._ready: list[int] = []  #: steps with truth and estimates, not yet streamed
+
+    def add_live(self, msg: Truth | EcuEstimates) -> None:
+        """A row of the best-effort live path (over a link): keep it, stream complete rows."""
+        trace = self.trace
+        if isinstance(msg, Truth):
+            trace.add_truth(msg)
+            other: dict[int, Any] = trace.ecu
+        else:
+            trace.add_ecu(msg)
+            other = trace.truth
+        if msg.step in other and msg.step not in self._streamed:
+            self._ready.append(msg.step)
+        self.stream()
 
     def record(self, frame: SensorFrame, truth: Truth, est: EcuEstimates | None) -> None:
         """Record one period in process (inproc): sensor frame, truth and the ECU's output."""
@@ -179,27 +192,30 @@ class Monitor:
         return summary
 
     def stream(self) -> None:
-        """Live view: send the rows that arrived since the last call (every ``STREAM_ROWS``),
-        up to the newest step the ECU has answered (its estimates trail the truth)."""
-        if self.rerun is None or len(self.trace.ecu) - self._streamed < STREAM_ROWS:
+        """Live view: send the complete rows (truth and estimates) that arrived since the last
+        call, every ``STREAM_ROWS`` of them; rows lost on the live path come at the finish."""
+        if self.rerun is None or len(self._ready) < STREAM_ROWS:
             return
-        steps = sorted(self.trace.truth)
-        ready = bisect.bisect_right(steps, max(self.trace.ecu))
-        new = steps[self._streamed : ready]
-        self._streamed = ready
+        new = sorted(set(self._ready) - self._streamed)
+        self._ready = []
         if new:  # only the new rows: the whole trace each batch would grow quadratically
+            self._streamed.update(new)
             cols = self.columns(new)
             self._send_rows(cols["truth"], cols["ecu"])
 
     def log_rerun(
         self, truth: Mapping[str, np.ndarray], ecu: Mapping[str, np.ndarray], summary: Mapping
     ) -> None:
-        """Everything not yet streamed, the edges, and the fault events."""
-        start = self._streamed
+        """Every row not yet streamed (in one batch), the edges, and the fault events."""
+        streamed = self._streamed
+        keep: slice | np.ndarray = slice(None)
+        if streamed:  # the rows come in step order (RunTrace.columns)
+            steps = sorted(self.trace.truth)
+            keep = np.fromiter((k not in streamed for k in steps), bool, len(steps))
         self._send_rows(
-            {k: v[start:] for k, v in truth.items()}, {k: v[start:] for k, v in ecu.items()}
+            {k: v[keep] for k, v in truth.items()}, {k: v[keep] for k, v in ecu.items()}
         )
-        self._streamed = len(truth["t_s"])
+        streamed.update(self.trace.truth)
         self.rerun.log_edges(np.asarray(self.trace.edges_t_s))
         for fault in summary["faults"]:
             self.rerun.log_event(fault["start_s"], "fault", f"{fault['kind']} injected")

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bench.ecu.inbox import Period, PeriodInbox
+from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import PeriodEnd, Truth
 from hil_bench.runner.assemble import build_ecu, needs_truth
@@ -26,6 +27,7 @@ from hil_bench.runner.link_setup import (
     open_node_link,
     read_clock,
     send_heartbeat,
+    write_frame_log,
     write_node_stats,
 )
 from hil_bench.runner.pacing import percentiles_ms
@@ -50,6 +52,8 @@ class _EcuStop:
         link.tx_filter = self.fault_filter
         self.link_events = LinkEvents(link)
         self.link_before = link.stats.as_dict()
+        self.record = FrameLog()  # the stop's lossless record of what the ECU sent
+        link.recorder = self.record
         self.compute_ns: list[int] = []
         self.event_age_ns: list[int] = []
         self.steps = 0
@@ -142,7 +146,10 @@ class EcuNode:
     def _finish(self, stop: _EcuStop | None, link: Any) -> None:
         if stop is None:
             return
+        link.flush()  # the last observation batch
+        link.recorder = None
         send_heartbeat(link, "ecu", NodeState.FINALIZED, stop.index)
         stats = stop.stats(link)
+        write_frame_log(stop.run_dir, "ecu", stop.record)
         write_node_stats(stop.run_dir, "ecu", stats)
         self.stops.append(stats)

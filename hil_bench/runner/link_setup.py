@@ -14,6 +14,7 @@ from typing import Any
 
 from hil_bench.faults.link_faults import LinkFaultInjector
 from hil_bench.io.frame import Frame
+from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.io.link import Link, open_link
 from hil_bench.messages import Truth
@@ -67,6 +68,19 @@ def write_node_stats(run_dir: Path | None, node: str, stats: dict[str, Any]) -> 
     tmp = run_dir / f".{node}_stats.json.tmp"
     tmp.write_text(json.dumps(stats, indent=2))
     tmp.replace(run_dir / f"{node}_stats.json")
+
+
+def frame_log_path(run_dir: Path, node: str) -> Path:
+    """Where a node leaves the record of the frames it sent in one stop."""
+    return run_dir / f"{node}_frames.npz"
+
+
+def write_frame_log(run_dir: Path | None, node: str, record: FrameLog) -> None:
+    """Save a node's frame record into the run folder (before its stats file: the monitor
+    takes the stats file as the sign that the record is complete)."""
+    if run_dir is not None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        record.save(frame_log_path(run_dir, node))
 
 
 def read_node_stats(run_dir: Path, node: str, timeout_s: float) -> dict[str, Any] | None:

@@ -1,10 +1,16 @@
-"""The monitor process (``hil-bench monitor``): subscribes to all traffic, writes the run folder.
+"""The monitor process (``hil-bench monitor``): the live view of a run, and its run folder.
 
-Per stop of its plan it records every frame it receives (``bus.blf``, python-can's BLF
-writer); when the plant reports FINALIZED it drains what is still in flight (until the ECU's
-FINALIZED and every period's estimates are in, or a timeout), collects the plant's and the
-ECU's timing and link counts (their stats files in the stop's run folder), writes
-summary.json and the traces, and logs the stop to Rerun. A stop the plant abandoned (a
+Observation never back-pressures the loop (DESIGN §10): live, the monitor subscribes only to
+the observation streams (truth, the ECU's estimates; best-effort, batched, may drop) and the
+heartbeats, and feeds Rerun from them. The plant and the ECU each keep a lossless record of
+the frames they sent (``plant_frames.npz``, ``ecu_frames.npz``, :mod:`hil_bench.io.frame_log`)
+and save it at the end of the stop, before their stats file. When the plant reports
+FINALIZED, the monitor waits for the ECU's FINALIZED (or a timeout), reads both records and
+the nodes' stats, merges the records in time order into ``bus.blf`` (python-can's BLF writer,
+for ``hil-bench replay``), decodes them with the live links' E2E decoder into the trace, and
+writes summary.json and the traces. Periods missing from the records (an ECU killed by a
+``process_restart`` fault never saves its record) are taken from the live rows.
+``summary.json.observation`` counts the live rows and the drops. A stop the plant abandoned (a
 restarted plant announces the next one) is written too, marked ``interrupted``.
 """
 
@@ -19,6 +25,7 @@ from hil_bench.monitor.monitor import Monitor, sum_link_stats
 from hil_bench.runner.assemble import monitor_setup
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
+    frame_log_path,
     link_delta,
     open_node_link,
     read_node_stats,
@@ -26,58 +33,46 @@ from hil_bench.runner.link_setup import (
 )
 from hil_bench.runner.plan import Plan
 
-#: After the plant's FINALIZED, wait at most this long for the frames still in flight.
+#: After the plant's FINALIZED, wait at most this long for the ECU's.
 DRAIN_TIMEOUT_S = 5.0
 #: ... and this long for the plant's and the ECU's stats files.
 STATS_TIMEOUT_S = 10.0
 #: Give up when nothing arrives for this long.
 SILENCE_TIMEOUT_S = 60.0
-#: The monitor records every frame it receives here (python-can BLF), for ``hil-bench replay``.
+#: The merged record of the stop's frames (python-can BLF), for ``hil-bench replay``.
 RECORDING = "bus.blf"
+#: The nodes whose frame records make the run folder.
+RECORDING_NODES = ("plant", "ecu")
 
 
 class _MonitorStop:
-    """The monitor's record of one stop."""
+    """The monitor's view of one stop: live rows while it runs, the records after it."""
 
     def __init__(self, plan: Plan, index: int, rerun: Any | None, link: Any) -> None:
-        from hil_bench.io.recording import BusRecorder
-
         self.index = index
         self.run_dir = plan.run_dir(index)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.monitor = Monitor(monitor_setup(plan.scenario(index)), rerun)
-        self.recorder = BusRecorder(self.run_dir / RECORDING)
-        link.recorder = self.recorder
+        for node in RECORDING_NODES:  # a record of an earlier run in this folder is stale
+            frame_log_path(self.run_dir, node).unlink(missing_ok=True)
+        self.setup = monitor_setup(plan.scenario(index))
+        self.monitor = Monitor(self.setup, rerun)
         self.link_before = link.stats.as_dict()
         self.wall0 = time.perf_counter()
-        self._pressure: PressureSample | None = None
         self.plant_final = False
         self.ecu_final = False
 
     def take(self, msg: Any) -> None:
-        monitor = self.monitor
-        if isinstance(msg, EncoderEdge):
-            monitor.add_edges((msg,))
-        elif isinstance(msg, PressureSample):
-            self._pressure = msg
-        elif isinstance(msg, PeriodEnd):
-            monitor.add_pressure(msg.step, self._pressure)
-            self._pressure = None
-        elif isinstance(msg, Truth):
-            monitor.trace.add_truth(msg)
-        elif isinstance(msg, EcuEstimates):
-            monitor.trace.add_ecu(msg)
-            monitor.stream()
+        if isinstance(msg, (Truth, EcuEstimates)):
+            self.monitor.add_live(msg)
 
     def finish(self, link: Any, interrupted: bool) -> dict[str, Any]:
-        link.recorder = None
-        self.recorder.close()
         own = link_delta(link.stats.as_dict(), self.link_before)
         wait = 0.0 if interrupted else STATS_TIMEOUT_S
         plant = read_node_stats(self.run_dir, "plant", wait) or {}
         ecu = read_node_stats(self.run_dir, "ecu", wait) or {}
         monitor = self.monitor
-        monitor.setup = _with_stats(monitor.setup, plant, ecu, own)
+        observation = _assemble(monitor, self.run_dir, {"plant": plant, "ecu": ecu})
+        monitor.setup = _with_stats(monitor.setup, plant, ecu, own, observation)
         wall = time.perf_counter() - self.wall0
         summary = monitor.finish(self.run_dir, plant.get("wall_s", wall))
         if interrupted:
@@ -88,6 +83,73 @@ class _MonitorStop:
         return summary
 
 
+def _assemble(monitor: Monitor, run_dir: Any, stats: dict[str, dict]) -> dict[str, Any]:
+    """Rebuild the stop's trace from the nodes' frame records; write ``bus.blf``.
+
+    The live rows stay where a record has no row for a period (a node that died before saving).
+    Returns the observation accounting for summary.json.
+    """
+    from hil_bench.io.codec import FrameDecoder
+    from hil_bench.io.frame_log import load_log, merge_logs
+    from hil_bench.io.recording import BusRecorder
+    from hil_bench.io.stats import LinkStats
+    from hil_bench.monitor.trace import RunTrace
+
+    live = monitor.trace
+    logs, used = [], []
+    for node in RECORDING_NODES:
+        path = frame_log_path(run_dir, node)
+        if stats.get(node) and path.exists():
+            logs.append(load_log(path))
+            used.append(node)
+    trace = RunTrace()
+    decoder = FrameDecoder(stats=LinkStats())
+    pressure: PressureSample | None = None
+    pressure_meas: dict[int, float] = {}
+    with BusRecorder(run_dir / RECORDING) as recorder:
+        for t_ns, frame_id, data, is_fd in merge_logs(logs):
+            recorder.record(frame_id, data, is_fd, rx=False, timestamp_s=t_ns * 1e-9)
+            for msg in decoder.decode(frame_id, data):
+                cls = type(msg)
+                if cls is EncoderEdge:
+                    trace.add_edges((msg,), monitor.setup.timer_tick_s, monitor._unwrap)
+                elif cls is PressureSample:
+                    pressure = msg
+                elif cls is PeriodEnd:
+                    if pressure is not None and pressure.valid:
+                        pressure_meas[msg.step] = pressure.pressure_bar
+                    pressure = None
+                elif cls is Truth:
+                    trace.add_truth(msg)
+                elif cls is EcuEstimates:
+                    trace.add_ecu(msg)
+    counts = {
+        "records": used,
+        "truth_rows": len(trace.truth),
+        "ecu_rows": len(trace.ecu),
+        "live_truth_rows": len(live.truth),
+        "live_ecu_rows": len(live.ecu),
+    }
+    from_live = {"truth": 0, "ecu": 0}
+    for name, rows, live_rows in (("truth", trace.truth, live.truth), ("ecu", trace.ecu, live.ecu)):
+        for step, row in live_rows.items():
+            if step not in rows:
+                rows[step] = row
+                from_live[name] += 1
+    if trace.truth:
+        expected = len(trace.truth)
+        counts["live_truth_dropped"] = sum(1 for k in trace.truth if k not in live.truth)
+        counts["live_ecu_dropped"] = sum(1 for k in trace.ecu if k not in live.ecu)
+        counts["periods"] = expected
+    counts["rows_from_live"] = from_live
+    counts["record_stats"] = {
+        k: getattr(decoder.stats, k) for k in ("received", "lost", "corrupt", "duplicates")
+    }
+    monitor.trace = trace
+    monitor._pressure_meas = pressure_meas
+    return counts
+
+
 class MonitorNode:
     def __init__(self, plan: Plan, rerun: Any | None = None) -> None:
         self.plan = plan
@@ -95,10 +157,9 @@ class MonitorNode:
         self.summaries: list[dict[str, Any]] = []
 
     def run(self) -> list[dict[str, Any]]:
-        # No lower priority for the monitor: over Zenoh, reliable delivery with blocking
-        # congestion control means a starved monitor back-pressures the plant itself (seen in a
-        # 10-minute soak with nice 10 on an oversubscribed VM: one stop took 67 s).
-        with open_node_link(self.plan.scenario(0), "monitor") as link:
+        # The live path is observation only (truth and estimates, best-effort, batched): a
+        # starved monitor drops live rows and never back-pressures the plant.
+        with open_node_link(self.plan.scenario(0), "observer") as link:
             self._listen(link)
         return self.summaries
 
@@ -115,7 +176,7 @@ class MonitorNode:
             if (
                 stop is not None
                 and drain_until is not None
-                and (now >= drain_until or (stop.ecu_final and self._complete(stop)))
+                and (now >= drain_until or stop.ecu_final)
             ):
                 self._finish(stop, link, interrupted=False)
                 stop, drain_until = None, None
@@ -150,26 +211,30 @@ class MonitorNode:
             if stop is not None:
                 stop.take(msg)
 
-    @staticmethod
-    def _complete(stop: _MonitorStop) -> bool:
-        trace = stop.monitor.trace
-        return len(trace.ecu) >= len(trace.truth) > 0
-
     def _finish(self, stop: _MonitorStop, link: Any, interrupted: bool) -> None:
         self.summaries.append(stop.finish(link, interrupted))
 
 
-def _with_stats(setup: Any, plant: dict, ecu: dict, monitor_link: dict) -> Any:
-    """Fold the nodes' timing and link counts into the monitor's run context."""
+def _with_stats(
+    setup: Any, plant: dict, ecu: dict, monitor_link: dict, observation: dict[str, Any]
+) -> Any:
+    """Fold the nodes' timing and link counts into the monitor's run context.
+
+    ``transport`` counts the control path (the plant's and the ECU's links); the monitor's
+    best-effort live link is reported apart, in ``transport.observation_live``.
+    """
     from dataclasses import replace
 
-    links = [s["link"] for s in (plant, ecu) if "link" in s] + [monitor_link]
+    links = [s["link"] for s in (plant, ecu) if "link" in s]
     transport = sum_link_stats(links) | {
+        "observation_live": {
+            k: monitor_link.get(k) for k in ("received", "lost", "corrupt", "duplicates", "resyncs")
+        },
         "injected": {
             direction: node["injected"]
             for direction, node in (("sensors", plant), ("commands", ecu))
             if "injected" in node
-        }
+        },
     }
     timing = {
         "realtime_factor": plant.get("realtime_factor"),
@@ -181,4 +246,5 @@ def _with_stats(setup: Any, plant: dict, ecu: dict, monitor_link: dict) -> Any:
         "lockstep_timeouts": plant.get("lockstep_timeouts"),
     }
     context = replace(setup.context, timing=timing, transport_stats=transport)
-    return replace(setup, context=context, extra_summary={"nodes": {"plant": plant, "ecu": ecu}})
+    extra = {"nodes": {"plant": plant, "ecu": ecu}, "observation": observation}
+    return replace(setup, context=context, extra_summary=extra)

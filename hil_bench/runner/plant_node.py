@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
 from hil_bench.runner.assemble import Assembly
@@ -28,6 +29,7 @@ from hil_bench.runner.link_setup import (
     open_node_link,
     send_heartbeat,
     write_clock,
+    write_frame_log,
     write_node_stats,
 )
 from hil_bench.runner.pacing import PeriodClock, percentiles_ms
@@ -71,7 +73,12 @@ class PlantNode:
         self.link.tx_filter = stop.fault_filter
         before = self.link.stats.as_dict()
         self._await_nodes(i)
+        record = FrameLog()  # the stop's lossless record of what the plant sent
+        self.link.recorder = record
         stats = stop.run(run_dir)
+        self.link.flush()  # the last observation batch
+        self.link.recorder = None
+        write_frame_log(run_dir, "plant", record)
         for _ in range(3):
             send_heartbeat(self.link, "plant", NodeState.FINALIZED, i)
             time.sleep(HEARTBEAT_PERIOD_S)
