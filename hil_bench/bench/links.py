@@ -3,8 +3,9 @@
 In one run, with the same 8-byte payload (an encoded EncoderEdge frame) at each rate:
 
 - raw python-can ``udp_multicast`` (``Bus.send`` / ``Bus.recv``, no codec, no checks);
-- raw Zenoh publish/subscribe (reliable, ``CongestionControl.BLOCK``, express, the receive
-  time taken in the subscriber callback in Zenoh's own thread);
+- raw Zenoh publish/subscribe with the link's own settings (reliable,
+  ``CongestionControl.BLOCK``, the link's ``express`` default and the sensor lane's
+  priority; the receive time taken in the subscriber callback in Zenoh's own thread);
 - hil-bench's ``can`` link (classic frames) and ``zenoh`` link: encode, E2E protect, send;
   receive, check, decode, with the receive queue of the link.
 
@@ -86,13 +87,16 @@ class _RawZenoh:
         self.session = zenoh.open(
             session_config("peer", [] if sender else endpoint, endpoint if sender else [])
         )
-        key = "hil/bench/EncoderEdge"
+        from hil_bench.io.zenoh_link import LANES, ZenohLink
+
+        key = "hil/bench/raw"
         self.inbox: queue.SimpleQueue[tuple[int, int]] = queue.SimpleQueue()
-        if sender:
+        if sender:  # the same settings as the link's sensor lane: a like-for-like floor
             self.pub = self.session.declare_publisher(
                 key,
                 congestion_control=zenoh.CongestionControl.BLOCK,
-                express=True,
+                priority=LANES["sensors"][1],
+                express=ZenohLink.DEFAULTS["express"],
                 reliability=zenoh.Reliability.RELIABLE,
             )
         else:

@@ -15,6 +15,7 @@ File format (``<node>_frames.npz``, numpy's uncompressed ``.npz``): ``t_ns`` (in
 from __future__ import annotations
 
 import time
+from array import array
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
@@ -28,18 +29,22 @@ class FrameLog:
 
     Has the ``record`` method of :class:`~hil_bench.io.recording.BusRecorder`, so a link takes
     either as its ``recorder``; received frames (``rx=True``) are not kept — every frame is
-    recorded once, by its sender.
+    recorded once, by its sender. The columns are typed arrays (``array``, ``bytearray``): no
+    Python object per frame, so a long record costs the garbage collector nothing.
     """
 
     #: a link skips the per-frame ``record`` call for received frames when this is False
     records_rx = False
 
     def __init__(self) -> None:
-        self._t_ns: list[int] = []
-        self._frames: list[tuple[int, bytes, bool]] = []
+        self._t_ns = array("q")
+        self._ids = array("H")
+        self._lengths = array("B")
+        self._fd = bytearray()
+        self._data = bytearray()
 
     def __len__(self) -> int:
-        return len(self._frames)
+        return len(self._ids)
 
     def record(
         self, frame_id: int, data: bytes, is_fd: bool, rx: bool, timestamp_s: float | None = None
@@ -47,34 +52,35 @@ class FrameLog:
         if rx:
             return
         self._t_ns.append(time.time_ns() if timestamp_s is None else round(timestamp_s * 1e9))
-        self._frames.append((frame_id, data, is_fd))
+        self._ids.append(frame_id)
+        self._lengths.append(len(data))
+        self._fd.append(is_fd)
+        self._data += data
 
     def record_sent(self, frames: Sequence[Frame], fd_ids: frozenset[int]) -> None:
         """All frames of one send call, stamped once."""
         now = time.time_ns()
-        t_ns, out = self._t_ns, self._frames
         for frame_id, data in frames:
-            t_ns.append(now)
-            out.append((frame_id, data, frame_id in fd_ids))
+            self._t_ns.append(now)
+            self._ids.append(frame_id)
+            self._lengths.append(len(data))
+            self._fd.append(frame_id in fd_ids)
+            self._data += data
 
     def clear(self) -> None:
-        self._t_ns.clear()
-        self._frames.clear()
+        self.__init__()  # type: ignore[misc]
 
     def save(self, path: Path) -> Path:
         """Write the record atomically (a ``.tmp`` file renamed), off the hot path."""
-        frames = self._frames
-        lengths = np.fromiter((len(f[1]) for f in frames), np.uint8, len(frames))
-        data = np.frombuffer(b"".join(f[1] for f in frames), np.uint8)
         tmp = path.with_name(f".{path.name}.tmp")
         with tmp.open("wb") as fh:
             np.savez(
                 fh,
-                t_ns=np.asarray(self._t_ns, np.int64),
-                frame_id=np.fromiter((f[0] for f in frames), np.uint16, len(frames)),
-                length=lengths,
-                is_fd=np.fromiter((f[2] for f in frames), bool, len(frames)),
-                data=data,
+                t_ns=np.frombuffer(self._t_ns, np.int64),
+                frame_id=np.frombuffer(self._ids, np.uint16),
+                length=np.frombuffer(self._lengths, np.uint8),
+                is_fd=np.frombuffer(self._fd, np.uint8).astype(bool),
+                data=np.frombuffer(self._data, np.uint8),
             )
         tmp.replace(path)
         return path

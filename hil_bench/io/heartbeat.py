@@ -22,6 +22,9 @@ class NodeState(IntEnum):
     ACTIVE = 2
     FINALIZED = 3
     ERROR = 4
+    #: lockstep only: the ECU computed period ``step`` but its command did not go on the wire
+    #: intact (an injected link fault dropped, held or corrupted it) — the plant goes on at once
+    COMMAND_WITHHELD = 5
 
 
 @dataclass(frozen=True, slots=True)

@@ -64,6 +64,8 @@ LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
 }
 #: frame name -> its lane
 LANE_OF = {frame: lane for lane, (frames, _, _) in LANES.items() for frame in frames}
+#: Longest wait of an observation put for queue room before it is dropped, µs.
+DROP_WAIT_US = 100
 _HEADER = struct.Struct("<HB")  # frame ID, length
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
 _KEY_PREFIX = re.compile(r"^[^/*$?#\s]+(/[^/*$?#\s]+)*$")  # no wildcards, no empty chunks
@@ -89,6 +91,12 @@ def session_config(
     conf.insert_json5("scouting/gossip/enabled", json.dumps(gossip))
     # a peer started before the one it connects to retries soon (the default waits ~1 s)
     conf.insert_json5("connect/retry", json.dumps(CONNECT_RETRY))
+    # a DROP put (observation) waits at most this long for room in a full queue (default
+    # 1 ms): a congested monitor costs the plant's loop at most 0.1 ms per observation batch
+    conf.insert_json5(
+        "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+        json.dumps(DROP_WAIT_US),
+    )
     for path, value in (extra or {}).items():
         conf.insert_json5(path, json.dumps(value))
     return conf

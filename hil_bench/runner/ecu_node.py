@@ -77,6 +77,12 @@ class _EcuStop:
             period.edges, period.pressure, period.drum_speed, period.end, period.truth
         )
         link.send_many((command, estimates))
+        if (
+            not self.realtime
+            and self.fault_filter is not None
+            and self.fault_filter.withheld(("BrakeCommand",))
+        ):
+            send_heartbeat(link, "ecu", NodeState.COMMAND_WITHHELD, period.end.step)
         self.compute_ns.append(time.perf_counter_ns() - t_start)
         self.steps += 1
 

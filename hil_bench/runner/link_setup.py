@@ -127,11 +127,26 @@ class LinkFaultFilter:
         self._exempt = frozenset(LAYOUTS[n].frame_id for n in exempt)
         self.injector = injector
         self.t_s = 0.0
+        #: IDs of the last call's frames that did not go on the wire as given (dropped, held,
+        #: corrupted): lockstep does not wait for an answer that cannot come
+        self.altered: frozenset[int] = frozenset()
 
     def __call__(self, frames: list[Frame]) -> list[Frame]:
         passed = [f for f in frames if f.frame_id in self._exempt]
         faulted = [f for f in frames if f.frame_id not in self._exempt]
-        return passed + self.injector.process(self.t_s, faulted)
+        wire = self.injector.process(self.t_s, faulted)
+        if faulted:
+            out = set(wire)
+            self.altered = frozenset(f.frame_id for f in faulted if f not in out)
+        else:
+            self.altered = frozenset()
+        return passed + wire
+
+    def withheld(self, frame_names: tuple[str, ...]) -> bool:
+        """Whether any of these frames of the last call did not go out as given."""
+        from hil_bench.io.codec import LAYOUTS
+
+        return any(LAYOUTS[n].frame_id in self.altered for n in frame_names)
 
 
 def link_fault_filter(scenario: Scenario, direction: str) -> LinkFaultFilter | None:

@@ -6,9 +6,12 @@ while it runs (repeated every ``BEACON_PERIODS`` periods, so a restarted ECU can
 FINALIZED when the stop is over. After the last stop of its plan: UNCONFIGURED.
 
 - ``lockstep``: each period the plant publishes its sensor frame and truth, then waits for
-  the command answering that period (bounded by ``LOCKSTEP_TIMEOUT_S``: a lost command or
-  period marker then counts as a stale command, the plant's watchdog logic applies, and the
-  run goes on deterministically).
+  the command answering that period — unless no answer can come: its own link faults
+  withheld the period marker (the ECU does not compute that period), the ECU announces that
+  its link faults withheld the command (``COMMAND_WITHHELD`` heartbeat, exempt from link
+  faults), or, in a run without command faults, a frame was rejected by the E2E check. The
+  wait is bounded by ``LOCKSTEP_TIMEOUT_S`` as a last resort; a missing command counts as a
+  stale command, the plant's watchdog logic applies, and the run goes on deterministically.
 - ``realtime``: periods start on wall-clock deadlines; whatever command arrived by then
   applies. Lateness, misses and the command round trip are measured.
 """
@@ -37,8 +40,12 @@ from hil_bench.runner.plan import Plan
 
 #: Longest wall time the lockstep plant waits for one period's command.
 LOCKSTEP_TIMEOUT_S = 2.0
+#: Receive slice of the lockstep wait, s (how soon a rejected command is noticed).
+REJECT_POLL_S = 0.01
 #: Longest wall time the plant waits at start-up for the nodes it needs.
 STARTUP_TIMEOUT_S = 30.0
+#: The period marker: without both frames the ECU does not compute the period.
+MARKER_FRAMES = ("PeriodClock", "PeriodEnd")
 #: Periods between the ACTIVE beacons of a running stop.
 BEACON_PERIODS = 100
 
@@ -111,6 +118,9 @@ class _Stop:
         self.mode = scenario.transport.mode
         self.period_s = 1.0 / scenario.controller.rate_hz
         self.fault_filter = link_fault_filter(scenario, "sensors")
+        #: with command faults the ECU announces withheld commands; else a rejected frame is one
+        self._corrupt_means_lost = link_fault_filter(scenario, "commands") is None
+        self.lockstep_skipped = 0  #: periods not waited for (marker or command withheld)
         self._command: float | None = None
         self._sent_ns: dict[int, int] = {}
         self.round_trip_ns: list[int] = []
@@ -160,20 +170,39 @@ class _Stop:
                 send_heartbeat(link, "plant", NodeState.ACTIVE, self.index)
             steps = k + 1
             if clock is None:
-                self._await_command(k)
+                if self.fault_filter is not None and self.fault_filter.withheld(MARKER_FRAMES):
+                    self.lockstep_skipped += 1  # the ECU cannot compute this period
+                else:
+                    self._await_command(k)
             if a.finished(truth):
                 break
         return steps
 
     def _await_command(self, k: int) -> None:
         deadline = time.monotonic() + LOCKSTEP_TIMEOUT_S
+        stats = self.link.stats
+        corrupt = stats.corrupt
         while (left := deadline - time.monotonic()) > 0:
-            got = self.link.recv_timed(left)
+            # short slices: a frame the E2E check rejects ends no receive call by itself
+            got = self.link.recv_timed(min(left, REJECT_POLL_S))
             if got is None:
-                break
+                if self._corrupt_means_lost and stats.corrupt > corrupt:
+                    self.lockstep_skipped += 1
+                    return
+                continue
             msg, rx_ns = got
             self._take(msg, rx_ns)
             if isinstance(msg, BrakeCommand) and msg.step == k:
+                return
+            if (
+                isinstance(msg, Heartbeat)
+                and msg.state == NodeState.COMMAND_WITHHELD
+                and msg.step == k
+            ):
+                self.lockstep_skipped += 1
+                return
+            if self._corrupt_means_lost and stats.corrupt > corrupt:
+                self.lockstep_skipped += 1  # rejected by the E2E check: nothing else will come
                 return
         self.lockstep_timeouts += 1
 
@@ -188,6 +217,7 @@ class _Stop:
             "deadline_misses": clock.misses() if clock else None,
             "command_round_trip_ms": percentiles_ms(self.round_trip_ns),
             "lockstep_timeouts": self.lockstep_timeouts,
+            "lockstep_skipped": self.lockstep_skipped,
             "rejected_commands": self.assembly.plant.rejected_commands,
             "watchdog_periods": self.watchdog_periods,
             "t0_monotonic_ns": clock.t0_ns if clock else None,

@@ -15,7 +15,7 @@ from io_peer import assert_same_per_type, ecu_messages, flatten, plant_messages,
 
 from hil_bench.errors import InputError
 from hil_bench.io.busload import classic_frame_bits
-from hil_bench.io.codec import LAYOUTS
+from hil_bench.io.codec import LAYOUTS, LAYOUTS_BY_ID
 from hil_bench.io.heartbeat import Heartbeat
 from hil_bench.io.link import LinkConfigError, open_link
 from hil_bench.messages import BrakeCommand, EncoderEdge, Truth
@@ -223,12 +223,16 @@ def test_importing_the_package_imports_no_link_library():
     assert json.loads(out.stdout) is False
 
 
-def test_zenoh_batches_a_periods_edges_in_one_put_and_counts_garbage(tcp_port):
+def test_zenoh_sends_a_period_in_one_put_and_counts_garbage(tcp_port):
+    """A period's frames (edges, pressure, drum speed, period marker) are one put on the
+    sensors lane, each frame as DBC bytes behind (ID, length); garbage counts as corrupt."""
     import queue
+    import struct
 
     import zenoh
 
-    from hil_bench.io.zenoh_link import session_config
+    from hil_bench.io.codec import FrameEncoder
+    from hil_bench.io.zenoh_link import session_config, unpack_batch
     from hil_bench.messages import DrumSpeedSample, PeriodEnd, PressureSample, SensorFrame
 
     endpoint = f"tcp/127.0.0.1:{tcp_port}"
@@ -237,7 +241,7 @@ def test_zenoh_batches_a_periods_edges_in_one_put_and_counts_garbage(tcp_port):
         try:
             samples: queue.SimpleQueue[bytes] = queue.SimpleQueue()
             sub = raw.declare_subscriber(
-                "hil/tudelft/EncoderEdge", lambda s: samples.put(s.payload.to_bytes())
+                "hil/tudelft/sensors", lambda s: samples.put(s.payload.to_bytes())
             )
             # tx listens on an ephemeral loopback port: gossip connects the raw peer to it
             with open_link("zenoh", {"connect": [endpoint]}, role="plant") as tx:
@@ -254,13 +258,24 @@ def test_zenoh_batches_a_periods_edges_in_one_put_and_counts_garbage(tcp_port):
                 )
                 tx.send(period)
                 assert [rx.recv(1.0) for _ in range(3)] == list(edges)
-            while True:  # the warm-up puts, then the period's edges in one 24-byte put
+            while True:  # the warm-up puts (one edge each), then the whole period in one put
                 payload = samples.get(timeout=2.0)
-                if len(payload) != 8:
+                if len(payload) != 3 + 8:
                     break
-            assert len(payload) == 24
-            raw.put("hil/tudelft/EncoderEdge", b"\x00\x01\x02")  # not a whole frame
-            raw.put("hil/tudelft/EncoderEdge", bytes(16))  # two frames with bad CRCs
+            frames = unpack_batch(payload)
+            names = [LAYOUTS_BY_ID[f.frame_id].name for f in frames]
+            assert names == ["EncoderEdge"] * 3 + [
+                "PressureSensor",
+                "DrumSpeed",
+                "PeriodClock",
+                "PeriodEnd",
+            ]
+            # the frames are the codec's bytes (counters aside: compare the signal bytes)
+            reference = FrameEncoder().encode(period)
+            assert [f.data[2:] for f in frames[3:]] == [f.data[2:] for f in reference[3:]]
+            raw.put("hil/tudelft/sensors", b"\x00\x01\x02")  # not a whole batch
+            bad = struct.pack("<HB", LAYOUTS["EncoderEdge"].frame_id, 8) + bytes(8)
+            raw.put("hil/tudelft/sensors", bad + bad)  # two frames with bad CRCs
             assert rx.recv(0.5) is None
             assert rx.stats.corrupt == 3
             sub.undeclare()
