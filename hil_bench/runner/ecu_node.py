@@ -58,6 +58,8 @@ class _EcuStop:
         self.event_age_ns: list[int] = []
         self.steps = 0
         self._t0_ns: int | None = None
+        self._wall0 = time.perf_counter()
+        self._cpu0 = time.process_time()
 
     def take(self, msg: Any, rx_ns: int, link: Any) -> None:
         if isinstance(msg, PeriodEnd) and self.realtime:
@@ -92,6 +94,8 @@ class _EcuStop:
             "steps": self.steps,
             "compute_ms": percentiles_ms(self.compute_ns),
             "event_latency_ms": percentiles_ms(self.event_age_ns),
+            "cpu_cores": (time.process_time() - self._cpu0)
+            / max(time.perf_counter() - self._wall0, 1e-9),
             "link": link_delta(link.stats.as_dict(), self.link_before),
         }
         if self.fault_filter is not None:

@@ -58,6 +58,7 @@ class _MonitorStop:
         self.monitor = Monitor(self.setup, rerun)
         self.link_before = link.stats.as_dict()
         self.wall0 = time.perf_counter()
+        self.cpu0 = time.process_time()
         self.plant_final = False
         self.ecu_final = False
 
@@ -66,12 +67,17 @@ class _MonitorStop:
             self.monitor.add_live(msg)
 
     def finish(self, link: Any, interrupted: bool) -> dict[str, Any]:
+        live_wall = time.perf_counter() - self.wall0
+        live_cpu = (time.process_time() - self.cpu0) / live_wall if live_wall > 0 else None
         own = link_delta(link.stats.as_dict(), self.link_before)
         wait = 0.0 if interrupted else STATS_TIMEOUT_S
         plant = read_node_stats(self.run_dir, "plant", wait) or {}
         ecu = read_node_stats(self.run_dir, "ecu", wait) or {}
         monitor = self.monitor
+        t_assemble = time.perf_counter()
         observation = _assemble(monitor, self.run_dir, {"plant": plant, "ecu": ecu})
+        observation["assemble_s"] = time.perf_counter() - t_assemble
+        observation["monitor_live_cpu_cores"] = live_cpu
         monitor.setup = _with_stats(monitor.setup, plant, ecu, own, observation)
         wall = time.perf_counter() - self.wall0
         summary = monitor.finish(self.run_dir, plant.get("wall_s", wall))
@@ -244,6 +250,12 @@ def _with_stats(
         "command_round_trip_ms": plant.get("command_round_trip_ms"),
         "ecu_compute_ms": ecu.get("compute_ms"),
         "lockstep_timeouts": plant.get("lockstep_timeouts"),
+        # CPU of each process over the stop, in cores (the monitor's while the stop ran live)
+        "cpu_cores": {
+            "plant": plant.get("cpu_cores"),
+            "ecu": ecu.get("cpu_cores"),
+            "monitor": observation.get("monitor_live_cpu_cores"),
+        },
     }
     context = replace(setup.context, timing=timing, transport_stats=transport)
     extra = {"nodes": {"plant": plant, "ecu": ecu}, "observation": observation}

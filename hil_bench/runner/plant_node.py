@@ -129,12 +129,14 @@ class _Stop:
 
     def run(self, run_dir: Any) -> dict[str, Any]:
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         clock = PeriodClock(self.period_s) if self.mode == "realtime" else None
         if clock is not None:
             write_clock(run_dir, clock.t0_ns)
         steps = self._loop(clock)
         wall = time.perf_counter() - wall0
         stats = self._stats(steps, wall, clock)
+        stats["cpu_cores"] = (time.process_time() - cpu0) / wall if wall > 0 else None
         if self.fault_filter is not None:
             stats["injected"] = dict(self.fault_filter.injector.counts)
         return stats

@@ -167,6 +167,7 @@ def serve_ecu(ecu: Any, monitor: Any, seed: int) -> tuple[list[Any], list[Any]]:
             got_monitor.append(x)
             if isinstance(x, Heartbeat) and x.state == NodeState.INACTIVE:
                 monitor.send(Heartbeat("monitor", NodeState.ACTIVE, 0))
+    ecu.flush()  # the observation frames a link holds for its next batch, as a node's stop end
     while (x := monitor.recv(0.3)) is not None:
         got_monitor.append(x)
     return got_ecu, [x for x in got_monitor if not isinstance(x, Heartbeat)]

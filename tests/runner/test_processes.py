@@ -242,3 +242,57 @@ def test_ecu_restart_fault_in_a_realtime_run(tmp_path, scenarios_dir):
     assert fault["detected_s"] is not None and fault["detected_s"] > fault["start_s"]
     assert summary["nodes"]["plant"]["watchdog_periods"] > 20
     assert summary["stop"]["wheel_lock_s"] is not None
+
+
+def test_lockstep_with_link_faults_does_not_wait_for_withheld_frames(tmp_path, scenarios_dir):
+    """Lost period markers and commands (frame_loss on both directions): the lockstep plant goes
+    on at once — no 2 s timeouts — and still computes the inproc run's truth and estimates (the
+    ECU's view of the pressure sensor is what reached it, so that column may differ)."""
+    import csv
+
+    scenario = str(scenarios_dir / "faults_link_frame_loss.yaml")
+    short = ["--set", "duration_s=1.4", "--quiet"]
+    ref, out = tmp_path / "inproc", tmp_path / "zenoh"
+    main(["run", scenario, "--out", str(ref), *short])
+    main(["run", scenario, "--transport", "zenoh", "--mode", "lockstep", "--out", str(out),
+          *short])  # fmt: skip
+    assert (out / "truth.csv").read_bytes() == (ref / "truth.csv").read_bytes()
+
+    def estimates(path):
+        rows = list(csv.DictReader((path / "ecu.csv").open()))
+        return [{k: v for k, v in r.items() if k != "pressure_meas_bar"} for r in rows]
+
+    assert estimates(out) == estimates(ref)
+    plant = json.loads((out / "summary.json").read_text())["nodes"]["plant"]
+    injected = json.loads((out / "summary.json").read_text())["transport"]["injected"]
+    assert injected["sensors"]["dropped"] > 0 and injected["commands"]["dropped"] > 0
+    assert plant["lockstep_timeouts"] == 0
+    assert plant["lockstep_skipped"] > 0
+
+
+def test_run_folder_is_assembled_from_the_nodes_records(tmp_path, scenarios_dir):
+    """The monitor's live path carries observation only; the run folder comes from the plant's
+    and the ECU's frame records, complete whatever the live path dropped."""
+    from hil_bench.io.frame_log import load_log
+    from hil_bench.io.recording import read_log
+
+    out = tmp_path / "rec"
+    main(["run", str(scenarios_dir / "abs_dry_asphalt.yaml"), "--transport", "zenoh",
+          "--mode", "lockstep", "--out", str(out), *SHORT])  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    obs = summary["observation"]
+    assert obs["records"] == ["plant", "ecu"]
+    assert obs["truth_rows"] == obs["ecu_rows"] == obs["periods"] == summary["steps"] == 600
+    assert obs["rows_from_live"] == {"truth": 0, "ecu": 0}
+    assert obs["live_truth_rows"] + obs["live_truth_dropped"] == 600
+    assert obs["live_ecu_rows"] + obs["live_ecu_dropped"] == 600
+    # no control frame reached the monitor live: observation and heartbeats only
+    live = summary["transport"]["observation_live"]
+    assert live["received"] <= 4 * 600 + 100  # TruthA/B, EcuEstimatesA/B per period
+    # bus.blf holds every frame of both records
+    n_records = sum(len(load_log(out / f"{n}_frames.npz")) for n in ("plant", "ecu"))
+    assert sum(1 for _ in read_log(out / "bus.blf")) > 0
+    import can
+
+    with can.LogReader(str(out / "bus.blf")) as reader:
+        assert sum(1 for _ in reader) == n_records
