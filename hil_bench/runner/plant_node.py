@@ -148,6 +148,11 @@ class _Stop:
             if sent is not None:
                 self.round_trip_ns.append(rx_ns - sent)
 
+    def _drain(self) -> None:
+        recv = self.link.recv_timed
+        while (got := recv(0.0)) is not None:
+            self._take(*got)
+
     def _poll(self, timeout_s: float) -> None:
         got = self.link.recv_timed(timeout_s)
         if got is not None:
@@ -160,6 +165,7 @@ class _Stop:
         for k in range(a.n_steps):
             if clock is not None:
                 clock.wait_until(k + 1, self._poll)
+                self._drain()  # a late period waits for nothing: take what has arrived
             command, self._command = self._command, None
             frame, truth = plant.step(command)
             frame = faults.apply(frame, truth.t_s)
