@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -182,9 +183,42 @@ def run_soak(
                     p.popen.kill()
                     p.popen.wait()
     report = _report(out, procs, restarted_stops, duration_s, transport, mode, restart)
+    _add_fast_mode(report, plan, out)
     (out / "soak.json").write_text(json.dumps(report, indent=2))
     _write_junit(out / "junit.xml", report)
     return report
+
+
+def fast_mode_efficiency(plan: Plan, index: int, out: Path) -> float | None:
+    """The efficiency of stop ``index``'s resolved scenario and seed run inproc in fast mode:
+    the reference a realtime stop is compared with (what the bench's timing costs the stop)."""
+    from hil_bench.runner.run import run_scenario
+    from hil_bench.scenario.load import load_scenario
+
+    overrides = [*plan.overrides, "transport.kind=inproc", "transport.mode=fast"]
+    if plan.first_seed is not None:
+        overrides.append(f"seed={plan.first_seed + index}")
+    scenario = load_scenario(plan.scenarios[index % len(plan.scenarios)], overrides)
+    summary = run_scenario(scenario, out, show_progress=False)
+    efficiency: float | None = summary["stop"]["efficiency"]
+    return efficiency
+
+
+def _add_fast_mode(report: dict[str, Any], plan: Plan, out: Path) -> None:
+    """Each stop's fast-mode efficiency beside its own, and the penalty (fast − realtime)."""
+    penalties = []
+    for stop in report["stops"]:
+        fast = fast_mode_efficiency(plan, stop["stop"], out / f"stop_{stop['stop']:04d}" / "fast")
+        stop["efficiency_fast"] = fast
+        eff = stop["efficiency"]
+        stop["efficiency_penalty"] = fast - eff if fast is not None and eff is not None else None
+        if stop["efficiency_penalty"] is not None:
+            penalties.append(stop["efficiency_penalty"])
+    report["efficiency_penalty"] = {
+        "median": statistics.median(penalties) if penalties else None,
+        "worst": max(penalties) if penalties else None,
+        "stops": len(penalties),
+    }
 
 
 def _running_stop(out: Path) -> int | None:

@@ -46,6 +46,12 @@ def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
     for proc in report["processes"].values():
         assert proc["rss_growth_mb"] is not None and proc["rss_growth_mb"] < 20
         assert proc["fds_last"] <= proc["fds_first"] + 8
+    # every stop beside the same resolved scenario and seed in fast mode: the realtime penalty
+    for stop in report["stops"]:
+        assert stop["efficiency_fast"] is not None
+        if stop["efficiency"] is not None:
+            assert stop["efficiency_penalty"] == stop["efficiency_fast"] - stop["efficiency"]
+    assert report["efficiency_penalty"]["stops"] >= 1
     # the stop the new ECU joined still ends (watchdog, then regulation again)
     restarted = [s for s in report["stops"] if s["restart"]]
     assert restarted and all(s["wheel_lock_s"] is not None for s in restarted)
