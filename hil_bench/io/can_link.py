@@ -28,13 +28,18 @@ import can
 from hil_bench.io.codec import EDGE_BATCH_FRAME, LAYOUTS, frame_names
 from hil_bench.io.frame import Frame
 from hil_bench.io.link import Link, LinkConfigError
-from hil_bench.messages import EcuEstimates, Truth
+from hil_bench.messages import BrakeCommand, EcuEstimates, SensorFrame, Truth
 
 #: the monitor bus of udp_multicast: its own group (and port: ``port + 1``)
 UDP_MONITOR_CHANNEL = "239.74.163.3"
 #: The bench's evaluation traffic: the monitor bus whenever there is one, so the main bus
 #: carries only the control loop (75 % worst-case load at 1 Mbit/s FD, docs/links.md).
 _TRUTH_FRAMES = frame_names((Truth, EcuEstimates))
+#: Lifecycle frames the plant and the ECU also send on a separate monitor bus, so that an
+#: observer (the monitor process) never reads the main bus: its udp_multicast socket would
+#: otherwise receive and unpack every control frame only to filter it out.
+_OBSERVED_HEARTBEATS = frozenset({"HeartbeatPlant", "HeartbeatEcu"})
+_CONTROL_FRAMES = frame_names((SensorFrame, BrakeCommand))
 _MASK_11BIT = 0x7FF
 
 
@@ -93,15 +98,22 @@ class CanLink(Link):
         )
         #: frame name -> "main" or "monitor" (the bus it travels on)
         self.route: dict[str, str] = {}
+        #: frames published on the monitor bus as well (lifecycle, for the observer)
+        self.also_on_monitor: frozenset[str] = frozenset()
+        observer = separate and not (self.subscribe & _CONTROL_FRAMES)
         need_fd = []
         for name in sorted(self.publish | self.subscribe):
             fd_only = LAYOUTS[name].is_fd and name != EDGE_BATCH_FRAME
-            if separate and (name in _TRUTH_FRAMES or (fd_only and not cfg["fd"])):
+            evaluation = name in _TRUTH_FRAMES or (fd_only and not cfg["fd"])
+            observed = observer and name in self.subscribe and name in _OBSERVED_HEARTBEATS
+            if separate and (evaluation or observed):
                 self.route[name] = "monitor"
             else:
                 self.route[name] = "main"
                 if fd_only and not cfg["fd"]:
                     need_fd.append(name)
+        if separate:
+            self.also_on_monitor = frozenset(self.publish & _OBSERVED_HEARTBEATS)
         if need_fd:
             raise LinkConfigError(
                 "fd",
@@ -141,7 +153,7 @@ class CanLink(Link):
             **kwargs,
         )
         self._buses.append(bus)
-        if cfg["interface"] == "udp_multicast" and cfg["receive_buffer_bytes"] > 0:
+        if cfg["interface"] == "udp_multicast" and cfg["receive_buffer_bytes"] > 0 and frame_ids:
             # the group loops every frame back to its sender: room for a burst of our own
             # frames and the others' (the default buffer holds about 200 datagrams)
             with socket.socket(fileno=os.dup(bus.fileno())) as sock:
@@ -161,16 +173,18 @@ class CanLink(Link):
         groups: list[tuple[str, int, bool, set[int], set[int]]] = []  # channel, port, fd, pub, sub
         for bus_name, (channel, port, fd) in buses.items():
             names = {n for n, b in self.route.items() if b == bus_name}
+            if bus_name == "monitor":
+                names |= self.also_on_monitor
             pub = {LAYOUTS[n].frame_id for n in names & self.publish}
             sub = {LAYOUTS[n].frame_id for n in names & self.subscribe}
             if pub or sub or (bus_name == "main" and not self.route):
                 groups.append((channel, port, fd, pub, sub))
-        self._tx_bus: dict[int, can.BusABC] = {}
+        self._tx_bus: dict[int, list[can.BusABC]] = {}
         rx_buses = []
         for channel, port, fd, pub, sub in groups:
             bus = self._make_bus(channel, port, fd, sub)
             for frame_id in pub:
-                self._tx_bus[frame_id] = bus
+                self._tx_bus.setdefault(frame_id, []).append(bus)
             if sub:
                 rx_buses.append(bus)
         if len(rx_buses) == 1:
@@ -193,15 +207,15 @@ class CanLink(Link):
         brs = self._bitrate_switch
         for frame_id, data in frames:
             fd = self._fd_by_id[frame_id]
-            self._tx_bus[frame_id].send(
-                can.Message(
-                    arbitration_id=frame_id,
-                    is_extended_id=False,
-                    data=data,
-                    is_fd=fd,
-                    bitrate_switch=fd and brs,
-                )
+            msg = can.Message(
+                arbitration_id=frame_id,
+                is_extended_id=False,
+                data=data,
+                is_fd=fd,
+                bitrate_switch=fd and brs,
             )
+            for bus in self._tx_bus[frame_id]:
+                bus.send(msg)
 
     def _recv_bytes(self, timeout_s: float) -> tuple[int, bytes, int] | None:
         deadline = time.monotonic() + timeout_s

@@ -281,3 +281,46 @@ def test_zenoh_sends_a_period_in_one_put_and_counts_garbage(tcp_port):
             sub.undeclare()
         finally:
             raw.close()
+
+
+@pytest.mark.parametrize("kind", ["can", "zenoh"])
+def test_the_observer_gets_observation_and_lifecycle_but_no_control_frame(kind, tcp_port):
+    """The monitor process's live path (role ``observer``): truth, estimates and the plant's
+    and ECU's heartbeats; never a sensor frame or a command (on CAN it reads only the monitor
+    bus, where the plant and the ECU repeat their heartbeats)."""
+    if kind == "can":
+        cfg = plant_cfg = _configs("can-fd")
+    else:
+        plant_cfg = {"listen": [f"tcp/127.0.0.1:{tcp_port}"]}
+        cfg = {"connect": [f"tcp/127.0.0.1:{tcp_port}"]}
+    plant_msgs = plant_messages(seed=5, n_periods=6)
+    with (
+        open_link(kind, plant_cfg, role="plant") as plant,
+        open_link(kind, cfg, role="ecu") as ecu,
+        open_link(kind, cfg, role="observer") as observer,
+    ):
+        if kind == "can":
+            assert observer.route["HeartbeatPlant"] == "monitor"
+            assert plant.also_on_monitor == {"HeartbeatPlant"}
+            assert ecu.route["HeartbeatPlant"] == "main"
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:  # until the Zenoh peers have met
+            plant.send(Heartbeat("plant", 1, 0))
+            if isinstance(observer.recv(0.05), Heartbeat) and ecu.recv(0.05) is not None:
+                break
+        _drain(observer, 0.1), _drain(ecu, 0.1)
+        plant.send(Heartbeat("plant", 2, 0))
+        ecu.send(Heartbeat("ecu", 2, 0))
+        for msg in plant_msgs:
+            plant.send(msg)
+        for k in range(6):
+            for answer in ecu_messages(5, k):
+                ecu.send(answer)
+        plant.flush(), ecu.flush()
+        got = _drain(observer, 0.3)
+    assert Heartbeat("plant", 2, 0) in got and Heartbeat("ecu", 2, 0) in got
+    truth = [x for x in flatten(plant_msgs) if isinstance(x, Truth)]
+    estimates = [x for k in range(6) for x in ecu_messages(5, k) if not isinstance(x, BrakeCommand)]
+    observed = [x for x in got if not isinstance(x, Heartbeat)]
+    assert len(observed) == len(truth) + len(estimates)  # nothing else: no control frame
+    assert_same_per_type(observed, truth + estimates)
