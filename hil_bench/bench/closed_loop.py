@@ -125,7 +125,9 @@ def format_closed_loop(result: dict[str, Any]) -> str:
                 if f"floor_{when}" in r
             ]
             ref_p99 = max((x for x in ref if x), default=None)  # the kinder of the two floors
-            ratios.append(late["p99"] / ref_p99 if late.get("p99") and ref_p99 else None)
+            # a spinning loop's p99 can round to 0: no ratio against a floor under 1 µs
+            usable = ref_p99 is not None and ref_p99 >= 1e-3
+            ratios.append(late["p99"] / ref_p99 if late.get("p99") and usable else None)
         cpu = r.get("cpu_cores") or {}
         cpu_text = "/".join(
             "-" if cpu.get(n) is None else f"{cpu[n]:.2f}" for n in ("plant", "ecu", "monitor")
