@@ -86,25 +86,60 @@ class FrameLog:
         return path
 
 
+def read_record(path: Path) -> dict[str, np.ndarray]:
+    """A saved record as its columns (``t_ns``, ``frame_id``, ``length``, ``is_fd``, ``start``,
+    ``data``): no Python object per frame until one is asked for."""
+    with np.load(path) as z:
+        cols = {k: z[k] for k in ("t_ns", "frame_id", "length", "is_fd", "data")}
+    ends = np.cumsum(cols["length"], dtype=np.int64)
+    cols["start"] = ends - cols["length"]
+    return cols
+
+
 def load_log(path: Path) -> list[tuple[int, int, bytes, bool]]:
     """``(t_ns, frame_id, data, is_fd)`` of every frame of a saved record, in send order."""
-    with np.load(path) as z:
-        t_ns, ids, lengths, fds = z["t_ns"], z["frame_id"], z["length"], z["is_fd"]
-        data = z["data"].tobytes()
-    ends = np.cumsum(lengths, dtype=np.int64)
-    starts = ends - lengths
-    return [
-        (int(t), int(i), data[s:e], bool(fd))
-        for t, i, s, e, fd in zip(
-            t_ns.tolist(), ids.tolist(), starts.tolist(), ends.tolist(), fds.tolist(), strict=True
-        )
-    ]
+    return list(_frames(read_record(path), None))
+
+
+#: Frames turned into Python objects at a time when a record is read back (bounds the memory).
+_CHUNK = 4096
+
+
+def _frames(
+    cols: dict[str, np.ndarray], order: np.ndarray | None
+) -> Iterator[tuple[int, int, bytes, bool]]:
+    data = cols["data"].tobytes()
+    names = ("t_ns", "frame_id", "start", "length", "is_fd")
+    n = len(cols["t_ns"])
+    for first in range(0, n, _CHUNK):
+        pick = slice(first, first + _CHUNK) if order is None else order[first : first + _CHUNK]
+        rows = zip(*(cols[k][pick].tolist() for k in names), strict=True)
+        for t, i, start, length, fd in rows:
+            yield t, i, data[start : start + length], bool(fd)
+
+
+def merge_records(
+    records: Sequence[dict[str, np.ndarray]],
+) -> Iterator[tuple[int, int, bytes, bool]]:
+    """The frames of several records (:func:`read_record`) in time order, one at a time;
+    stable, so a node's own order is kept among frames of the same time stamp."""
+    if not records:
+        return iter(())
+    offsets = np.cumsum([0] + [len(r["data"]) for r in records[:-1]])
+    cols = {
+        k: np.concatenate([r[k] for r in records]) for k in ("t_ns", "frame_id", "length", "is_fd")
+    }
+    cols["start"] = np.concatenate(
+        [r["start"] + off for r, off in zip(records, offsets, strict=True)]
+    )
+    cols["data"] = np.concatenate([r["data"] for r in records])
+    return _frames(cols, np.argsort(cols["t_ns"], kind="stable"))
 
 
 def merge_logs(
     logs: Iterable[list[tuple[int, int, bytes, bool]]],
 ) -> Iterator[tuple[int, int, bytes, bool]]:
-    """The frames of several records in time order (stable: a node's own order is kept)."""
+    """The frames of several loaded records in time order (stable: a node's own order is kept)."""
     merged = [(frame[0], n, k, frame) for n, log in enumerate(logs) for k, frame in enumerate(log)]
     merged.sort(key=lambda x: x[:3])
     for _, _, _, frame in merged:

@@ -96,7 +96,7 @@ def _assemble(monitor: Monitor, run_dir: Any, stats: dict[str, dict]) -> dict[st
     Returns the observation accounting for summary.json.
     """
     from hil_bench.io.codec import FrameDecoder
-    from hil_bench.io.frame_log import load_log, merge_logs
+    from hil_bench.io.frame_log import merge_records, read_record
     from hil_bench.io.recording import BusRecorder
     from hil_bench.io.stats import LinkStats
     from hil_bench.monitor.trace import RunTrace
@@ -106,14 +106,14 @@ def _assemble(monitor: Monitor, run_dir: Any, stats: dict[str, dict]) -> dict[st
     for node in RECORDING_NODES:
         path = frame_log_path(run_dir, node)
         if stats.get(node) and path.exists():
-            logs.append(load_log(path))
+            logs.append(read_record(path))
             used.append(node)
     trace = RunTrace()
     decoder = FrameDecoder(stats=LinkStats())
     pressure: PressureSample | None = None
     pressure_meas: dict[int, float] = {}
     with BusRecorder(run_dir / RECORDING) as recorder:
-        for t_ns, frame_id, data, is_fd in merge_logs(logs):
+        for t_ns, frame_id, data, is_fd in merge_records(logs):
             recorder.record(frame_id, data, is_fd, rx=False, timestamp_s=t_ns * 1e-9)
             for msg in decoder.decode(frame_id, data):
                 cls = type(msg)

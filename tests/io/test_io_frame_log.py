@@ -6,7 +6,7 @@ from __future__ import annotations
 import uuid
 
 from hil_bench.io.codec import FrameEncoder
-from hil_bench.io.frame_log import FrameLog, load_log, merge_logs
+from hil_bench.io.frame_log import FrameLog, load_log, merge_logs, merge_records, read_record
 from hil_bench.io.link import open_link
 from hil_bench.io.recording import BusRecorder, read_log
 from hil_bench.messages import (
@@ -65,6 +65,8 @@ def test_records_merge_in_time_order_into_a_readable_blf(tmp_path):
     logs = [load_log(a.save(tmp_path / "a.npz")), load_log(b.save(tmp_path / "b.npz"))]
     merged = list(merge_logs(logs))
     assert [t for t, *_ in merged] == sorted(t for log in logs for t, *_ in log)
+    records = [read_record(tmp_path / "a.npz"), read_record(tmp_path / "b.npz")]
+    assert list(merge_records(records)) == merged  # the column-wise merge gives the same
     assert len(merged) == len(a) + len(b) == 4 * 7 + 4
     with BusRecorder(tmp_path / "bus.blf") as rec:
         for t_ns, frame_id, data, fd in merged:

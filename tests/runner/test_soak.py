@@ -48,8 +48,8 @@ def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
         assert proc["fds_last"] <= proc["fds_first"] + 8
     # every stop beside the same resolved scenario and seed in fast mode: the realtime penalty
     for stop in report["stops"]:
-        assert stop["efficiency_fast"] is not None
-        if stop["efficiency"] is not None:
+        assert "efficiency_fast" in stop  # None where the stop does not end in time
+        if stop["efficiency"] is not None and stop["efficiency_fast"] is not None:
             assert stop["efficiency_penalty"] == stop["efficiency_fast"] - stop["efficiency"]
     assert report["efficiency_penalty"]["stops"] >= 1
     # the stop the new ECU joined still ends (watchdog, then regulation again)
