@@ -14,6 +14,7 @@ from typing import Any
 
 from hil_bench.faults.link_faults import LinkFaultInjector
 from hil_bench.io.frame import Frame
+from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.io.link import Link, open_link
 from hil_bench.messages import Truth
@@ -69,6 +70,19 @@ def write_node_stats(run_dir: Path | None, node: str, stats: dict[str, Any]) -> 
     tmp.replace(run_dir / f"{node}_stats.json")
 
 
+def frame_log_path(run_dir: Path, node: str) -> Path:
+    """Where a node leaves the record of the frames it sent in one stop."""
+    return run_dir / f"{node}_frames.npz"
+
+
+def write_frame_log(run_dir: Path | None, node: str, record: FrameLog) -> None:
+    """Save a node's frame record into the run folder (before its stats file: the monitor
+    takes the stats file as the sign that the record is complete)."""
+    if run_dir is not None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        record.save(frame_log_path(run_dir, node))
+
+
 def read_node_stats(run_dir: Path, node: str, timeout_s: float) -> dict[str, Any] | None:
     """Wait up to ``timeout_s`` for a node's stats file (written when it exits)."""
     path = run_dir / f"{node}_stats.json"
@@ -113,11 +127,26 @@ class LinkFaultFilter:
         self._exempt = frozenset(LAYOUTS[n].frame_id for n in exempt)
         self.injector = injector
         self.t_s = 0.0
+        #: IDs of the last call's frames that did not go on the wire as given (dropped, held,
+        #: corrupted): lockstep does not wait for an answer that cannot come
+        self.altered: frozenset[int] = frozenset()
 
     def __call__(self, frames: list[Frame]) -> list[Frame]:
         passed = [f for f in frames if f.frame_id in self._exempt]
         faulted = [f for f in frames if f.frame_id not in self._exempt]
-        return passed + self.injector.process(self.t_s, faulted)
+        wire = self.injector.process(self.t_s, faulted)
+        if faulted:
+            out = set(wire)
+            self.altered = frozenset(f.frame_id for f in faulted if f not in out)
+        else:
+            self.altered = frozenset()
+        return passed + wire
+
+    def withheld(self, frame_names: tuple[str, ...]) -> bool:
+        """Whether any of these frames of the last call did not go out as given."""
+        from hil_bench.io.codec import LAYOUTS
+
+        return any(LAYOUTS[n].frame_id in self.altered for n in frame_names)
 
 
 def link_fault_filter(scenario: Scenario, direction: str) -> LinkFaultFilter | None:

@@ -6,9 +6,12 @@ while it runs (repeated every ``BEACON_PERIODS`` periods, so a restarted ECU can
 FINALIZED when the stop is over. After the last stop of its plan: UNCONFIGURED.
 
 - ``lockstep``: each period the plant publishes its sensor frame and truth, then waits for
-  the command answering that period (bounded by ``LOCKSTEP_TIMEOUT_S``: a lost command or
-  period marker then counts as a stale command, the plant's watchdog logic applies, and the
-  run goes on deterministically).
+  the command answering that period — unless no answer can come: its own link faults
+  withheld the period marker (the ECU does not compute that period), the ECU announces that
+  its link faults withheld the command (``COMMAND_WITHHELD`` heartbeat, exempt from link
+  faults), or, in a run without command faults, a frame was rejected by the E2E check. The
+  wait is bounded by ``LOCKSTEP_TIMEOUT_S`` as a last resort; a missing command counts as a
+  stale command, the plant's watchdog logic applies, and the run goes on deterministically.
 - ``realtime``: periods start on wall-clock deadlines; whatever command arrived by then
   applies. Lateness, misses and the command round trip are measured.
 """
@@ -18,6 +21,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
 from hil_bench.runner.assemble import Assembly
@@ -28,6 +32,7 @@ from hil_bench.runner.link_setup import (
     open_node_link,
     send_heartbeat,
     write_clock,
+    write_frame_log,
     write_node_stats,
 )
 from hil_bench.runner.pacing import PeriodClock, percentiles_ms
@@ -35,8 +40,12 @@ from hil_bench.runner.plan import Plan
 
 #: Longest wall time the lockstep plant waits for one period's command.
 LOCKSTEP_TIMEOUT_S = 2.0
+#: Receive slice of the lockstep wait, s (how soon a rejected command is noticed).
+REJECT_POLL_S = 0.01
 #: Longest wall time the plant waits at start-up for the nodes it needs.
 STARTUP_TIMEOUT_S = 30.0
+#: The period marker: without both frames the ECU does not compute the period.
+MARKER_FRAMES = ("PeriodClock", "PeriodEnd")
 #: Periods between the ACTIVE beacons of a running stop.
 BEACON_PERIODS = 100
 
@@ -71,7 +80,12 @@ class PlantNode:
         self.link.tx_filter = stop.fault_filter
         before = self.link.stats.as_dict()
         self._await_nodes(i)
+        record = FrameLog()  # the stop's lossless record of what the plant sent
+        self.link.recorder = record
         stats = stop.run(run_dir)
+        self.link.flush()  # the last observation batch
+        self.link.recorder = None
+        write_frame_log(run_dir, "plant", record)
         for _ in range(3):
             send_heartbeat(self.link, "plant", NodeState.FINALIZED, i)
             time.sleep(HEARTBEAT_PERIOD_S)
@@ -104,6 +118,9 @@ class _Stop:
         self.mode = scenario.transport.mode
         self.period_s = 1.0 / scenario.controller.rate_hz
         self.fault_filter = link_fault_filter(scenario, "sensors")
+        #: with command faults the ECU announces withheld commands; else a rejected frame is one
+        self._corrupt_means_lost = link_fault_filter(scenario, "commands") is None
+        self.lockstep_skipped = 0  #: periods not waited for (marker or command withheld)
         self._command: float | None = None
         self._sent_ns: dict[int, int] = {}
         self.round_trip_ns: list[int] = []
@@ -112,12 +129,14 @@ class _Stop:
 
     def run(self, run_dir: Any) -> dict[str, Any]:
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         clock = PeriodClock(self.period_s) if self.mode == "realtime" else None
         if clock is not None:
             write_clock(run_dir, clock.t0_ns)
         steps = self._loop(clock)
         wall = time.perf_counter() - wall0
         stats = self._stats(steps, wall, clock)
+        stats["cpu_cores"] = (time.process_time() - cpu0) / wall if wall > 0 else None
         if self.fault_filter is not None:
             stats["injected"] = dict(self.fault_filter.injector.counts)
         return stats
@@ -128,6 +147,11 @@ class _Stop:
             sent = self._sent_ns.pop(msg.step, None)
             if sent is not None:
                 self.round_trip_ns.append(rx_ns - sent)
+
+    def _drain(self) -> None:
+        recv = self.link.recv_timed
+        while (got := recv(0.0)) is not None:
+            self._take(*got)
 
     def _poll(self, timeout_s: float) -> None:
         got = self.link.recv_timed(timeout_s)
@@ -141,6 +165,7 @@ class _Stop:
         for k in range(a.n_steps):
             if clock is not None:
                 clock.wait_until(k + 1, self._poll)
+                self._drain()  # a late period waits for nothing: take what has arrived
             command, self._command = self._command, None
             frame, truth = plant.step(command)
             frame = faults.apply(frame, truth.t_s)
@@ -153,20 +178,39 @@ class _Stop:
                 send_heartbeat(link, "plant", NodeState.ACTIVE, self.index)
             steps = k + 1
             if clock is None:
-                self._await_command(k)
+                if self.fault_filter is not None and self.fault_filter.withheld(MARKER_FRAMES):
+                    self.lockstep_skipped += 1  # the ECU cannot compute this period
+                else:
+                    self._await_command(k)
             if a.finished(truth):
                 break
         return steps
 
     def _await_command(self, k: int) -> None:
         deadline = time.monotonic() + LOCKSTEP_TIMEOUT_S
+        stats = self.link.stats
+        corrupt = stats.corrupt
         while (left := deadline - time.monotonic()) > 0:
-            got = self.link.recv_timed(left)
+            # short slices: a frame the E2E check rejects ends no receive call by itself
+            got = self.link.recv_timed(min(left, REJECT_POLL_S))
             if got is None:
-                break
+                if self._corrupt_means_lost and stats.corrupt > corrupt:
+                    self.lockstep_skipped += 1
+                    return
+                continue
             msg, rx_ns = got
             self._take(msg, rx_ns)
             if isinstance(msg, BrakeCommand) and msg.step == k:
+                return
+            if (
+                isinstance(msg, Heartbeat)
+                and msg.state == NodeState.COMMAND_WITHHELD
+                and msg.step == k
+            ):
+                self.lockstep_skipped += 1
+                return
+            if self._corrupt_means_lost and stats.corrupt > corrupt:
+                self.lockstep_skipped += 1  # rejected by the E2E check: nothing else will come
                 return
         self.lockstep_timeouts += 1
 
@@ -181,6 +225,7 @@ class _Stop:
             "deadline_misses": clock.misses() if clock else None,
             "command_round_trip_ms": percentiles_ms(self.round_trip_ns),
             "lockstep_timeouts": self.lockstep_timeouts,
+            "lockstep_skipped": self.lockstep_skipped,
             "rejected_commands": self.assembly.plant.rejected_commands,
             "watchdog_periods": self.watchdog_periods,
             "t0_monotonic_ns": clock.t0_ns if clock else None,
