@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 HELP = "soak test: ABS stops back to back in realtime over zenoh or can, with a restart"
@@ -44,9 +45,15 @@ def run(args: argparse.Namespace) -> int:
             f"no {missing[0]}",
         )
     out = args.out or Path("runs") / f"soak-{args.transport}"
-    report = run_soak(
-        args.duration, args.transport, out, args.scenarios, restart=args.restart, mode=args.mode
-    )
+    from hil_bench.runner.supervisor import NodeProcessError
+
+    try:
+        report = run_soak(
+            args.duration, args.transport, out, args.scenarios, restart=args.restart, mode=args.mode
+        )
+    except NodeProcessError as exc:
+        print(f"hil-bench soak: {exc}", file=sys.stderr)
+        return 1
     print(format_report(report))
     return 0 if all(c["passed"] for c in soak_checks(report)) else 1
 
@@ -77,6 +84,12 @@ def format_report(report: dict) -> str:
             f"  {name:8} rss {m['rss_first_mb'] or 0:.0f} -> {m['rss_last_mb'] or 0:.0f} MB"
             f" (max {m['rss_max_mb'] or 0:.0f}), fds {m['fds_first']} -> {m['fds_last']},"
             f" restarts {m['restarts']}, crashes {m['crashes']}"
+        )
+    pen = report.get("efficiency_penalty") or {}
+    if pen.get("stops"):
+        lines.append(
+            f"  realtime penalty (fast-mode efficiency of the same stop − realtime): median"
+            f" {pen['median']:.4f}, worst {pen['worst']:.4f} over {pen['stops']} stops"
         )
     for c in soak_checks(report):
         lines.append(

@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import statistics
-import subprocess
 import sys
 import time
 import xml.etree.ElementTree as ET
@@ -30,7 +28,13 @@ from typing import Any
 
 from hil_bench.runner.plan import Plan
 from hil_bench.runner.processes import isolated_transport
-from hil_bench.runner.supervisor import STOP_GRACE_S
+from hil_bench.runner.supervisor import (
+    FAIL_STOP_S,
+    STOP_GRACE_S,
+    NodeProcess,
+    NodeProcessError,
+    stop_all,
+)
 
 #: The roads a soak cycles through.
 SOAK_SCENARIOS = (
@@ -56,24 +60,12 @@ FRAME_COUNTS = ("sent", "received", "lost", "corrupt", "duplicates")
 
 
 @dataclass
-class _Proc:
-    name: str
-    cmd: list[str]
-    log: Path
-    popen: subprocess.Popen[bytes] | None = None
+class _Proc(NodeProcess):
+    """A soak node: a supervised node process, its restarts and crashes, its RSS/fd samples."""
+
     restarts: int = 0
     crashes: int = 0
     samples: list[tuple[float, int, int]] = field(default_factory=list)  # (t_s, rss_kb, fds)
-
-    def start(self, extra: list[str] = ()) -> None:
-        fh = self.log.open("ab")
-        self.popen = subprocess.Popen(
-            [*self.cmd, *extra],
-            stdout=fh,
-            stderr=subprocess.STDOUT,
-            env=os.environ | {"PYTHONUNBUFFERED": "1"},
-        )
-        fh.close()
 
     def sample(self, t_s: float) -> None:
         p = self.popen
@@ -137,7 +129,7 @@ def run_soak(
             str(plan_file),
             *extra,
         ]
-        return _Proc(name, cmd, out / f"{name}.log")
+        return _Proc(name, cmd, out)
 
     procs = {
         "monitor": node("monitor"),
@@ -147,6 +139,7 @@ def run_soak(
     t0 = time.monotonic()
     restart_at = duration_s / 2 if restart != "none" else None
     restarted_stops: set[int] = set()
+    grace = FAIL_STOP_S
     try:
         for p in procs.values():
             p.start()
@@ -162,27 +155,16 @@ def run_soak(
                 if stop is not None:
                     _restart(procs[restart], stop, restarted_stops)
                     restart_at = None
-            codes = {n: p.popen.poll() for n, p in procs.items()}
-            if codes["plant"] is not None and codes["plant"] != 0:
-                procs["plant"].crashes += 1
-                raise RuntimeError(f"plant exited with {codes['plant']}; see {procs['plant'].log}")
+            codes = {n: p.poll() for n, p in procs.items()}
+            _check_exits(procs, codes)
             if all(c is not None for c in codes.values()):
                 break
             if t > duration_s + 120:
-                raise RuntimeError("soak did not end within 120 s of its duration")
-            time.sleep(0.05)
-        for name, code in codes.items():
-            if code not in (0, 1) or (code == 1 and name != "monitor"):
-                procs[name].crashes += 1
+                raise NodeProcessError("soak did not end within 120 s of its duration")
+            time.sleep(0.02)
+        grace = STOP_GRACE_S
     finally:
-        for p in procs.values():
-            if p.popen is not None and p.popen.poll() is None:
-                p.popen.send_signal(signal.SIGINT)
-                try:
-                    p.popen.wait(STOP_GRACE_S)
-                except subprocess.TimeoutExpired:
-                    p.popen.kill()
-                    p.popen.wait()
+        stop_all(list(procs.values()), grace)
     report = _report(out, procs, restarted_stops, duration_s, transport, mode, restart)
     _add_fast_mode(report, plan, out)
     (out / "soak.json").write_text(json.dumps(report, indent=2))
@@ -234,9 +216,18 @@ def _running_stop(out: Path) -> int | None:
     return None
 
 
+def _check_exits(procs: dict[str, _Proc], codes: dict[str, int | None]) -> None:
+    """Fail the soak at once on a node that exits with an error: any non-zero code, except
+    the monitor's 1 once the plant has ended (its verdict: a stop failed a check)."""
+    for name, code in codes.items():
+        verdict = name == "monitor" and code == 1 and codes["plant"] == 0
+        if code not in (None, 0) and not verdict:
+            procs[name].crashes += 1
+            raise procs[name].failure(code)
+
+
 def _restart(proc: _Proc, stop: int, restarted: set[int]) -> None:
-    proc.popen.kill()  # a crash: no clean shutdown
-    proc.popen.wait()
+    proc.kill()  # a crash: no clean shutdown
     proc.restarts += 1
     restarted.update({stop, stop + 1})
     # a new plant starts the next stop; a new ECU joins the running one by the plant's beacon

@@ -44,10 +44,10 @@ def needs_multicast(test: Any) -> Any:
     python-can needs msgpack for it (its "multicast" extra)."""
     import pytest
 
-    return pytest.mark.skipif(
-        not (IN_NETNS and HAVE_MSGPACK),
-        reason="udp_multicast: run inside scripts/isolated, with msgpack (python-can[multicast])",
-    )(test)
+    needs_msgpack = pytest.mark.skipif(
+        not HAVE_MSGPACK, reason="udp_multicast needs msgpack (python-can[multicast])"
+    )
+    return pytest.mark.multicast(needs_msgpack(test))  # the netns guard: tests/conftest.py
 
 
 _SPECIAL = (math.nan, math.inf, -math.inf, -0.0, 5e-324, 1.7976931348623157e308)
