@@ -2,7 +2,9 @@
 
 Frames travel in **lanes**, one key each (``<key_prefix>/<lane>``): ``sensors`` (a period's
 edges, pressure, drum speed and period marker, from the plant), ``command`` (the ECU's brake
-command), ``heartbeat`` (every node's), and the observation lanes ``truth`` and ``estimates``.
+command), ``heartbeat/<node>`` (each node's own), and the observation lanes ``truth`` and
+``estimates``. Every lane has one sending node, so a router's access control can allow each
+node exactly the keys it sends (:mod:`hil_bench.security.zenoh_acl`).
 A payload is a batch of DBC frames, each as ``frame ID (uint16 LE), length (uint8), data`` —
 the same bytes as on CAN — so one ``send`` of a period is one put, and one codec serves both
 links.
@@ -55,11 +57,10 @@ LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
         zenoh.Priority.INTERACTIVE_HIGH,
         False,
     ),
-    "heartbeat": (
-        ("HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor"),
-        zenoh.Priority.DATA_HIGH,
-        False,
-    ),
+    # one heartbeat lane per sender, so that every key has one publisher (access control)
+    "heartbeat/plant": (("HeartbeatPlant",), zenoh.Priority.DATA_HIGH, False),
+    "heartbeat/ecu": (("HeartbeatEcu",), zenoh.Priority.DATA_HIGH, False),
+    "heartbeat/monitor": (("HeartbeatMonitor",), zenoh.Priority.DATA_HIGH, False),
     "estimates": (("EcuEstimatesA", "EcuEstimatesB"), zenoh.Priority.DATA, True),
     "truth": (("TruthA", "TruthB"), zenoh.Priority.DATA, True),
 }

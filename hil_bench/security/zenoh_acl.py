@@ -7,7 +7,8 @@ common name (:func:`hil_bench.security.certs.common_name`). The rules come from 
 senders and receivers (``hil_bench/io/hil_bench.dbc``, ``hil_bench/security/secoc.dbc``), so
 they follow the frames:
 
-- a node may *put* (ingress to the router) only the keys of the frames it sends — the plant
+- a node may *put* (ingress to the router) only the keys of the lanes of the frames it sends
+  (:data:`hil_bench.io.zenoh_link.LANES`: each lane has one sender) — the plant
   the sensor, period and truth frames, the ECU the brake command and its estimates, the
   monitor nothing but its heartbeat (the plant waits for it before a stop);
 - the router delivers (egress *put*) to a node only the frames it receives, and accepts its
@@ -61,10 +62,15 @@ def frame_routes() -> dict[str, dict[str, set[str]]]:
 
 def access_control(key_prefix: str = DEFAULT_KEY_PREFIX) -> dict[str, Any]:
     """The router's ``access_control`` section."""
+    from hil_bench.io.zenoh_link import LANE_OF
+
+    def lane_keys(frames: set[str]) -> list[str]:
+        # frames travel in lanes, one key each; frames no link carries (yet) have no key
+        return sorted({f"{key_prefix}/{LANE_OF[f]}" for f in frames if f in LANE_OF})
+
     rules, policies = [], []
     for node, route in frame_routes().items():
-        sends = sorted(f"{key_prefix}/{f}" for f in route["sends"])
-        receives = sorted(f"{key_prefix}/{f}" for f in route["receives"])
+        sends, receives = lane_keys(route["sends"]), lane_keys(route["receives"])
         grants = [
             (f"{node}-put", ["put"], ["ingress"], sends),
             (f"{node}-deliver", ["put"], ["egress"], receives),

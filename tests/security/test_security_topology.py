@@ -14,7 +14,7 @@ from pathlib import Path
 
 from hil_bench.cli.main import main
 from hil_bench.io.codec import FrameEncoder
-from hil_bench.io.zenoh_link import CONFIG_ENV
+from hil_bench.io.zenoh_link import CONFIG_ENV, pack_batch
 from hil_bench.messages import BrakeCommand
 
 SHORT = ["--set", "duration_s=0.6", "--quiet"]
@@ -43,9 +43,9 @@ def test_a_stop_through_the_secured_router_is_the_inproc_stop_despite_intruders(
     intruders = [
         start_actor("flood", str(rig.config(who)), f"hil/tudelft/{key}", payload)
         for who, key, payload in (
-            ("plant", "BrakeCommand", full_brake.data.hex()),
-            ("monitor", "BrakeCommand", full_brake.data.hex()),
-            ("ecu", "PressureSensor", "00" * 8),
+            ("plant", "command", pack_batch([full_brake]).hex()),
+            ("monitor", "command", pack_batch([full_brake]).hex()),
+            ("ecu", "sensors", "00" * 8),
         )
     ]
     nodes = []

@@ -18,6 +18,7 @@ from hil_bench.errors import InputError
 from hil_bench.io.codec import FrameEncoder, frame_names
 from hil_bench.io.heartbeat import Heartbeat
 from hil_bench.io.link import ROLES, open_link
+from hil_bench.io.zenoh_link import LANE_OF, pack_batch
 from hil_bench.messages import BrakeCommand
 from hil_bench.security.certs import SESSIONS, cert_files, common_name, make_certificates
 from hil_bench.security.secured_pdu import SECURED_FRAMES
@@ -85,13 +86,15 @@ def test_a_node_may_put_exactly_the_frames_its_link_role_publishes():
     acl = access_control(PREFIX)
     rules = {r["id"]: r for r in acl["rules"]}
     extra = {"ecu": {name for _, name in SECURED_FRAMES.values()}}
-    for node, (publish, subscribe) in ROLES.items():
-        expected = {f"{PREFIX}/{n}" for n in frame_names(publish) | extra.get(node, set())}
+    for node in ("plant", "ecu", "monitor"):  # the nodes with certificates
+        publish, subscribe = ROLES[node]
+        sent = frame_names(publish) | extra.get(node, set())
+        expected = {f"{PREFIX}/{LANE_OF[n]}" for n in sent if n in LANE_OF}
         assert set(rules[f"{node}-put"]["key_exprs"]) == expected
         delivered = set(rules[f"{node}-deliver"]["key_exprs"])
-        assert {f"{PREFIX}/{n}" for n in frame_names(subscribe)} <= delivered
-    assert not any("Truth" in k for k in rules["ecu-deliver"]["key_exprs"])
-    assert set(rules["monitor-put"]["key_exprs"]) == {f"{PREFIX}/HeartbeatMonitor"}
+        assert {f"{PREFIX}/{LANE_OF[n]}" for n in frame_names(subscribe)} <= delivered
+    assert f"{PREFIX}/truth" not in rules["ecu-deliver"]["key_exprs"]
+    assert set(rules["monitor-put"]["key_exprs"]) == {f"{PREFIX}/heartbeat/monitor"}
     assert {s["id"]: s["cert_common_names"] for s in acl["subjects"]} == {
         n: [common_name(n)] for n in ("plant", "ecu", "monitor")
     }
@@ -142,7 +145,7 @@ def test_a_valid_certificate_cannot_put_a_brake_command_it_does_not_own(
     with _link(rig, "plant") as plant, _link(rig, "ecu") as ecu:
         time.sleep(0.5)
         sent = run_actor(
-            "put", str(rig.config(intruder)), f"{PREFIX}/BrakeCommand", forged.data.hex(), "20"
+            "put", str(rig.config(intruder)), f"{PREFIX}/command", pack_batch([forged]).hex(), "20"
         )
         assert sent == "sent 20"
         assert _drain(plant, 0.5) == []  # dropped by the router
@@ -157,13 +160,13 @@ def test_truth_reaches_the_monitor_and_never_the_ecu(rig, router, run_actor):
     try:
         subs = [
             s.declare_subscriber(
-                f"{PREFIX}/TruthA", lambda x, n=n: got[n].append(x.payload.to_bytes())
+                f"{PREFIX}/truth", lambda x, n=n: got[n].append(x.payload.to_bytes())
             )
             for n, s in sessions.items()
         ]
         time.sleep(0.5)
         assert (
-            run_actor("put", str(rig.config("plant")), f"{PREFIX}/TruthA", "00" * 64, "5")
+            run_actor("put", str(rig.config("plant")), f"{PREFIX}/truth", "00" * 64, "5")
             == "sent 5"
         )
         time.sleep(0.3)
