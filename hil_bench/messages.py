@@ -1,7 +1,9 @@
 """The message table: every value that crosses the plant / ECU / monitor boundary, defined once.
 
-Like PX4's uORB ``msg/`` files, each message is a frozen dataclass with units in its field
-names. Sensor messages carry the plant time of the physical event as capture-timer ticks
+Like PX4's uORB ``msg/`` files, each message is a slotted dataclass with units in its field
+names. Messages are never changed after they are built, but they are not ``frozen``: a frozen
+dataclass costs 0.2 µs per field to build (3.8 µs for 18 fields, against 0.47 plain), and the
+plant and the ECU build several every 1 ms period. Sensor messages carry the plant time of the physical event as capture-timer ticks
 (``t_ticks``; ``t_s = t_ticks * timer_tick_s``); values are already quantised by the sensor
 model to the resolution of their frame field in ``hil_bench/io/hil_bench.dbc`` (the
 ``*_RESOLUTION`` constants below, checked against the DBC in the tests), so encoding a
@@ -28,7 +30,7 @@ DRUM_SPEED_RESOLUTION_MPS = 0.001
 COMMAND_RESOLUTION_BAR = 0.01
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class EncoderEdge:
     """One encoder edge as the capture unit latches it (the ECU's only view of the wheel)."""
 
@@ -36,7 +38,7 @@ class EncoderEdge:
     count: int  #: edge counter after this edge, modulo 2**EDGE_COUNT_BITS
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class PressureSample:
     """Brake-pressure sensor reading."""
 
@@ -45,7 +47,7 @@ class PressureSample:
     valid: bool = True  #: False while the sensor reports no value (dropout)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class DrumSpeedSample:
     """Drum surface-speed sensor reading (the rig's measured v_x)."""
 
@@ -54,7 +56,7 @@ class DrumSpeedSample:
     valid: bool = True  #: False while the sensor reports no value (dropout)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class PeriodEnd:
     """Plant status closing control period ``step``: all of that period's sensor frames are out.
 
@@ -66,7 +68,7 @@ class PeriodEnd:
     watchdog: bool = False  #: True while the plant holds its safe pressure (stale commands)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BrakeCommand:
     """The ECU's brake-pressure request for the control period after ``step``."""
 
@@ -74,7 +76,7 @@ class BrakeCommand:
     pressure_cmd_bar: float  #: requested pressure, a multiple of COMMAND_RESOLUTION_BAR
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class SensorFrame:
     """Everything the plant's sensors produced during one control period."""
 
@@ -84,7 +86,7 @@ class SensorFrame:
     period_end: PeriodEnd
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class EcuEstimates:
     """The ECU's estimates and decisions at the end of one control step (full float64 precision)."""
 
@@ -111,7 +113,7 @@ class EcuEstimates:
     xbs_augmented_state_valid: bool = False
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Truth:
     """Plant ground truth at the end of a control period: for evaluation, never an ECU input."""
 
