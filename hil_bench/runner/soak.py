@@ -53,8 +53,9 @@ SENSOR_FRAMES = (
 )
 COMMAND_FRAMES = ("BrakeCommand",)
 SAMPLE_PERIOD_S = 1.0
-#: Memory growth is measured from the first sample this long into the soak (after the
-#: imports and the first stop), so it shows leaks rather than start-up.
+#: Memory growth is measured from the first sample at least this long into the soak and after
+#: every road of the cycle has run once (each stop's run folder is assembled after the stop, so
+#: the longest road sets the monitor's high-water mark): it shows leaks, not start-up.
 WARMUP_S = 10.0
 FRAME_COUNTS = ("sent", "received", "lost", "corrupt", "duplicates")
 
@@ -66,6 +67,7 @@ class _Proc(NodeProcess):
     restarts: int = 0
     crashes: int = 0
     samples: list[tuple[float, int, int]] = field(default_factory=list)  # (t_s, rss_kb, fds)
+    warm_s: float = WARMUP_S  #: growth is measured from the first sample after this
 
     def sample(self, t_s: float) -> None:
         p = self.popen
@@ -144,8 +146,12 @@ def run_soak(
         for p in procs.values():
             p.start()
         next_sample = 0.0
+        cycle_done = out / f"stop_{len(SOAK_SCENARIOS) - 1:04d}" / "summary.json"
+        warm_s: float | None = None
         while True:
             t = time.monotonic() - t0
+            if warm_s is None and cycle_done.exists():
+                warm_s = max(t, WARMUP_S)
             if t >= next_sample:
                 for p in procs.values():
                     p.sample(t)
@@ -165,6 +171,8 @@ def run_soak(
         grace = STOP_GRACE_S
     finally:
         stop_all(list(procs.values()), grace)
+    for p in procs.values():
+        p.warm_s = WARMUP_S if warm_s is None else warm_s
     report = _report(out, procs, restarted_stops, duration_s, transport, mode, restart)
     _add_fast_mode(report, plan, out)
     (out / "soak.json").write_text(json.dumps(report, indent=2))
@@ -281,6 +289,7 @@ def _report(
     counted = [s for s in stops if s["unaccounted"] is not None]
     memory = {
         name: {
+            "rss_growth_from_s": _baseline(p)[0] if p.samples else None,
             "rss_first_mb": _baseline(p)[1] / 1024 if p.samples else None,
             "rss_last_mb": p.samples[-1][1] / 1024 if p.samples else None,
             "rss_max_mb": max(x[1] for x in p.samples) / 1024 if p.samples else None,
@@ -313,9 +322,8 @@ def _report(
 
 
 def _baseline(proc: _Proc) -> tuple[float, int, int]:
-    """The sample growth is measured from: the first after the warm-up (imports, first stop),
-    or after a restart the first of the new process."""
-    warm = [x for x in proc.samples if x[0] >= WARMUP_S]
+    """The sample growth is measured from: the first after the warm-up (:data:`WARMUP_S`)."""
+    warm = [x for x in proc.samples if x[0] >= proc.warm_s]
     return warm[0] if warm else proc.samples[-1]
 
 
