@@ -3,12 +3,12 @@
 Like PX4's uORB ``msg/`` files, each message is a slotted dataclass with units in its field
 names. Messages are never changed after they are built, but they are not ``frozen``: a frozen
 dataclass costs 0.2 µs per field to build (3.8 µs for 18 fields, against 0.47 plain), and the
-plant and the ECU build several every 1 ms period. Sensor messages carry the plant time of the physical event as capture-timer ticks
-(``t_ticks``; ``t_s = t_ticks * timer_tick_s``); values are already quantised by the sensor
-model to the resolution of their frame field in ``hil_bench/io/hil_bench.dbc`` (the
-``*_RESOLUTION`` constants below, checked against the DBC in the tests), so encoding a
-message into a frame and decoding it again is lossless and every transport gives the same
-bits.
+plant and the ECU build several every 1 ms period. Sensor messages carry the plant time of the
+physical event as capture-timer ticks (``t_ticks``; ``t_s = t_ticks * timer_tick_s``); values
+are already quantised by the sensor model to the resolution of their frame field in
+``hil_bench/io/hil_bench.dbc`` (the ``*_RESOLUTION`` constants below, checked against the DBC
+in the tests), so encoding a message into a frame and decoding it again is lossless and every
+transport gives the same bits.
 
 Ground truth (:class:`Truth`) is published on its own channel for the monitor only; the ECU
 never imports or subscribes to it.
