@@ -4,6 +4,18 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+#: The control path's frames by direction (DBC names): what the plant's sensors send each
+#: period (the Zenoh ``sensors`` lane, the soak's frame accounting) and the ECU's command.
+SENSOR_FRAMES = (
+    "EncoderEdge",
+    "EncoderEdgesFD",
+    "PressureSensor",
+    "DrumSpeed",
+    "PeriodClock",
+    "PeriodEnd",
+)
+COMMAND_FRAMES = ("BrakeCommand",)
+
 #: Data lengths a CAN FD frame can have (ISO 11898-1:2015 DLC table).
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 

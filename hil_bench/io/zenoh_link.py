@@ -37,26 +37,15 @@ from typing import Any, ClassVar
 import zenoh
 
 from hil_bench.io.codec import LAYOUTS
-from hil_bench.io.frame import Frame
+from hil_bench.io.frame import COMMAND_FRAMES, SENSOR_FRAMES, Frame
 from hil_bench.io.link import Link, LinkConfigError
 
 MODES = ("peer", "client", "router")
 CONNECT_RETRY = {"period_init_ms": 50, "period_max_ms": 1000, "period_increase_factor": 2.0}
 #: lane -> (frames, priority, observation?)
 LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
-    "command": (("BrakeCommand",), zenoh.Priority.REAL_TIME, False),
-    "sensors": (
-        (
-            "EncoderEdge",
-            "EncoderEdgesFD",
-            "PressureSensor",
-            "DrumSpeed",
-            "PeriodClock",
-            "PeriodEnd",
-        ),
-        zenoh.Priority.INTERACTIVE_HIGH,
-        False,
-    ),
+    "command": (COMMAND_FRAMES, zenoh.Priority.REAL_TIME, False),
+    "sensors": (SENSOR_FRAMES, zenoh.Priority.INTERACTIVE_HIGH, False),
     # one heartbeat lane per sender, so that every key has one publisher (access control)
     "heartbeat/plant": (("HeartbeatPlant",), zenoh.Priority.DATA_HIGH, False),
     "heartbeat/ecu": (("HeartbeatEcu",), zenoh.Priority.DATA_HIGH, False),

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hil_bench.io.frame import SENSOR_FRAMES
 from hil_bench.runner.plan import Plan
 from hil_bench.runner.processes import isolated_transport
 from hil_bench.runner.supervisor import (
@@ -43,15 +44,6 @@ SOAK_SCENARIOS = (
     "abs_snow.yaml",
     "abs_dry_cobblestone.yaml",
 )
-SENSOR_FRAMES = (
-    "EncoderEdge",
-    "EncoderEdgesFD",
-    "PressureSensor",
-    "DrumSpeed",
-    "PeriodClock",
-    "PeriodEnd",
-)
-COMMAND_FRAMES = ("BrakeCommand",)
 SAMPLE_PERIOD_S = 1.0
 #: Memory growth is measured from the first sample at least this long into the soak and after
 #: every road of the cycle has run once (each stop's run folder is assembled after the stop, so
