@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 export CI ?=
 export RERUN_ANALYTICS ?= 0
 
-LOCK := requirements.lock
+LOCK := requirements.txt
 
 .PHONY: demo test bench soak lint venv upgrade reference clean
 
