@@ -9,6 +9,8 @@ terminal summary says which case this run was, so skipped network tests do not v
 from __future__ import annotations
 
 import os
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -22,6 +24,28 @@ NO_NETNS_REASON = "multicast: only inside a fresh network namespace (make test /
 @pytest.fixture(scope="session")
 def scenarios_dir() -> Path:
     return SCENARIOS
+
+
+def _threads() -> set[threading.Thread]:
+    return {t for t in threading.enumerate() if not isinstance(t, threading._DummyThread)}
+
+
+@pytest.fixture
+def nothing_left_open():
+    """Fail a test that leaves a link (bus, session) or a Python thread behind; the link and
+    security folders use it for every test (their conftest.py)."""
+    from hil_bench.io.link import open_links
+
+    before = _threads()
+    yield
+    leaked = open_links()
+    for link in leaked:
+        link.close()
+    assert not leaked, f"links left open: {leaked}"
+    deadline = time.monotonic() + 2.0
+    while (extra := _threads() - before) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not extra, f"threads left running: {extra}"
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

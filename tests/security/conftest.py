@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-from hil_bench.io.link import open_links
 from hil_bench.io.ports import free_port
 from hil_bench.security.certs import make_certificates
 from hil_bench.security.zenoh_acl import write_configs
@@ -20,23 +17,10 @@ from hil_bench.security.zenoh_acl import write_configs
 ACTOR = Path(__file__).with_name("zenoh_actor.py")
 
 
-def _threads() -> set[threading.Thread]:
-    return {t for t in threading.enumerate() if not isinstance(t, threading._DummyThread)}
-
-
 @pytest.fixture(autouse=True)
-def nothing_left_open():
-    """Fail a test that leaves a link or a Python thread behind (as tests/io/conftest.py)."""
-    before = _threads()
+def _nothing_left_open(nothing_left_open):
+    """Every test here: no link or thread left behind (tests/conftest.py)."""
     yield
-    leaked = open_links()
-    for link in leaked:
-        link.close()
-    assert not leaked, f"links left open: {leaked}"
-    deadline = time.monotonic() + 2.0
-    while (extra := _threads() - before) and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert not extra, f"threads left running: {extra}"
 
 
 @dataclass(frozen=True)
