@@ -24,7 +24,6 @@ import importlib.util
 import json
 import math
 import multiprocessing as mp
-import queue
 import statistics
 import struct
 import time
@@ -32,6 +31,7 @@ from typing import Any
 
 from hil_bench.io.busload import schedule_load
 from hil_bench.io.frame import fd_length
+from hil_bench.io.frame_queue import FrameQueue
 from hil_bench.io.ports import free_port
 
 PATHS = ("raw can", "raw zenoh", "link can", "link zenoh")
@@ -90,7 +90,7 @@ class _RawZenoh:
         from hil_bench.io.zenoh_link import LANES, ZenohLink
 
         key = "hil/bench/raw"
-        self.inbox: queue.SimpleQueue[tuple[int, int]] = queue.SimpleQueue()
+        self.inbox: FrameQueue[tuple[int, int]] = FrameQueue()
         if sender:  # the same settings as the link's sensor lane: a like-for-like floor
             self.pub = self.session.declare_publisher(
                 key,
@@ -113,10 +113,7 @@ class _RawZenoh:
         self.pub.put(frame)
 
     def receive(self, timeout_s: float) -> tuple[int, int] | None:
-        try:
-            return self.inbox.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
+        return self.inbox.get(timeout_s)
 
     def close(self) -> None:
         self.session.close()

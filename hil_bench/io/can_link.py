@@ -17,7 +17,6 @@ sender per CAN ID), and python-can's filters drop the IDs it does not subscribe 
 from __future__ import annotations
 
 import os
-import queue
 import socket
 import time
 from collections.abc import Sequence
@@ -27,6 +26,7 @@ import can
 
 from hil_bench.io.codec import EDGE_BATCH_FRAME, LAYOUTS, frame_names
 from hil_bench.io.frame import Frame
+from hil_bench.io.frame_queue import FrameQueue
 from hil_bench.io.link import Link, LinkConfigError
 from hil_bench.messages import BrakeCommand, EcuEstimates, SensorFrame, Truth
 
@@ -164,7 +164,7 @@ class CanLink(Link):
         cfg = self.config
         self._buses: list[can.BusABC] = []
         self._notifier: can.Notifier | None = None
-        self._inbox: queue.SimpleQueue[tuple[can.Message | None, int]] = queue.SimpleQueue()
+        self._inbox: FrameQueue[tuple[can.Message | None, int]] = FrameQueue()
         self._rx_bus: can.BusABC | None = None
         buses = {
             "main": (cfg["channel"], cfg["port"], cfg["fd"]),
@@ -228,13 +228,10 @@ class CanLink(Link):
                     return -1, b"", time.monotonic_ns()
                 rx_ns = time.monotonic_ns()
             elif self._notifier is not None:
-                try:
-                    if remaining <= 0.0:
-                        msg, rx_ns = self._inbox.get_nowait()
-                    else:
-                        msg, rx_ns = self._inbox.get(timeout=remaining)
-                except queue.Empty:
+                got = self._inbox.get(remaining)
+                if got is None:
                     return None
+                msg, rx_ns = got
                 if msg is None:
                     return -1, b"", rx_ns
             else:
@@ -251,7 +248,7 @@ class CanLink(Link):
 class _Inbox(can.Listener):
     """Collects frames from several buses (a can.Notifier thread per bus)."""
 
-    def __init__(self, inbox: queue.SimpleQueue[tuple[can.Message | None, int]]) -> None:
+    def __init__(self, inbox: FrameQueue[tuple[can.Message | None, int]]) -> None:
         self._inbox = inbox
 
     def on_message_received(self, msg: can.Message) -> None:

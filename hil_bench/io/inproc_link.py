@@ -8,13 +8,13 @@ those of the other transports (for tests, sweeps and ``fast`` mode).
 
 from __future__ import annotations
 
-import queue
 import threading
 import time
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from hil_bench.io.frame import Frame
+from hil_bench.io.frame_queue import FrameQueue
 from hil_bench.io.link import Link, LinkConfigError
 
 _CHANNELS: dict[str, list[InprocLink]] = {}
@@ -32,7 +32,7 @@ class InprocLink(Link):
             raise LinkConfigError("channel", "a non-empty channel name", "''", self.source)
 
     def _open(self) -> None:
-        self._queue: queue.SimpleQueue[Frame] = queue.SimpleQueue()
+        self._queue: FrameQueue[Frame] = FrameQueue()
         with _LOCK:
             _CHANNELS.setdefault(self.config["channel"], []).append(self)
 
@@ -54,11 +54,7 @@ class InprocLink(Link):
                     peer._queue.put(frame)
 
     def _recv_bytes(self, timeout_s: float) -> tuple[int, bytes, int] | None:
-        try:
-            if timeout_s <= 0.0:
-                frame_id, data = self._queue.get_nowait()
-            else:
-                frame_id, data = self._queue.get(timeout=timeout_s)
-        except queue.Empty:
+        frame = self._queue.get(timeout_s)
+        if frame is None:
             return None
-        return frame_id, data, time.monotonic_ns()
+        return frame.frame_id, frame.data, time.monotonic_ns()

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import re
 import struct
 import time
@@ -38,6 +37,7 @@ import zenoh
 
 from hil_bench.io.codec import LAYOUTS
 from hil_bench.io.frame import COMMAND_FRAMES, SENSOR_FRAMES, Frame
+from hil_bench.io.frame_queue import FrameQueue
 from hil_bench.io.link import Link, LinkConfigError
 
 MODES = ("peer", "client", "router")
@@ -173,7 +173,7 @@ class ZenohLink(Link):
 
     def _open(self) -> None:
         cfg = self.config
-        self._inbox: queue.SimpleQueue[tuple[int, bytes, int]] = queue.SimpleQueue()
+        self._inbox: FrameQueue[tuple[int, bytes, int]] = FrameQueue()
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
         config_file = cfg["config_file"] or os.environ.get(CONFIG_ENV, "")
@@ -266,9 +266,4 @@ class ZenohLink(Link):
             self._publishers[lane].put(pack_batch(batch))
 
     def _recv_bytes(self, timeout_s: float) -> tuple[int, bytes, int] | None:
-        try:
-            if timeout_s <= 0.0:
-                return self._inbox.get_nowait()
-            return self._inbox.get(timeout=timeout_s)
-        except queue.Empty:
-            return None
+        return self._inbox.get(timeout_s)
