@@ -38,11 +38,13 @@ class FrameQueue(Generic[T]):
         self._signal.acquire()
 
     def put(self, item: T) -> None:
-        self._items.append(item)
-        try:  # noqa: SIM105 (a with-statement costs ~4x this on the receive path)
-            self._signal.release()
-        except RuntimeError:  # already released: the consumer will find the item anyway
-            pass
+        self._items.append(item)  # before the signal: a consumer that wakes finds it
+        signal = self._signal
+        if signal.locked():  # no signal pending yet
+            try:  # noqa: SIM105 (a with-statement costs several times this per frame)
+                signal.release()
+            except RuntimeError:  # another producer posted it in between
+                pass
 
     def get(self, timeout_s: float = 0.0) -> T | None:
         """The oldest item, waiting at most ``timeout_s`` (0: do not wait) for one."""
