@@ -20,20 +20,7 @@ pytestmark = [pytest.mark.network, pytest.mark.soak]
 DURATION_S = 55
 
 
-#: Known bug, open in issue 10: in about one Zenoh soak in four (2 of 8 after the merge of
-#: 2026-12-17) a stop after the ECU's restart receives nothing from the plant and the ECU times
-#: out after 30 s; the supervisor reports it (`ecu exited with code 1: TimeoutError: ecu: no
-#: frame from the plant`). Skipped here so that CI is deterministic; `make soak` still runs it.
-ZENOH_SOAK_HANG = "known intermittent Zenoh soak hang after an ECU restart (issue 10); make soak"
-
-
-@pytest.mark.parametrize(
-    "transport",
-    [
-        pytest.param("zenoh", marks=pytest.mark.skip(reason=ZENOH_SOAK_HANG)),
-        pytest.param("can", marks=pytest.mark.multicast),
-    ],
-)
+@pytest.mark.parametrize("transport", ["zenoh", pytest.param("can", marks=pytest.mark.multicast)])
 def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
     out = tmp_path / f"soak-{transport}"
     code = main(
