@@ -364,6 +364,71 @@ def bound_step(
     return True
 
 
+@njit(cache=True)
+def healthy(x: np.ndarray, p: np.ndarray, tyre_bound: float) -> bool:
+    """Not diverged (module docstring, "Restart on divergence"): a finite state, ω ≥ 0,
+    |g| < 4·R F_z/I, and a speed variance that has not blown up."""
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return x[OMEGA] >= 0.0 and abs(x[TYRE]) < tyre_bound and p[OMEGA, OMEGA] < 1e6
+
+
+# Constants of one filter, packed in one vector so that a kernel call passes few arguments
+# (numba's dispatch costs per argument): R, R F_z/I, c and d of ż2, σ_φ², Δ²/12, the |g|
+# bound, the harmonics M.
+K_RADIUS, K_LOAD, K_XBS_SLOPE, K_XBS_OFFSET, K_EDGE_VAR, K_BOUND_VAR, K_TYRE_BOUND, K_HARM = range(
+    8
+)
+
+
+@njit(cache=True)
+def edge_kernel(
+    x: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    c: np.ndarray,
+    dt: float,
+    phi_j: float,
+    parity: float,
+    u_b: float,
+    du_b: float,
+    vx: float,
+    vx_dot: float,
+) -> tuple[float, float, bool]:
+    """:func:`edge_step` with the constants ``c`` (layout ``K_*``), then :func:`healthy`:
+    (innovation, its σ, healthy)."""
+    innovation, sigma = edge_step(
+        x, p, dt, phi_j, parity, int(c[K_HARM]), u_b, du_b, vx, vx_dot, c[K_RADIUS],
+        c[K_LOAD], c[K_XBS_SLOPE], c[K_XBS_OFFSET], q, c[K_EDGE_VAR],
+    )  # fmt: skip
+    return innovation, sigma, healthy(x, p, c[K_TYRE_BOUND])
+
+
+@njit(cache=True)
+def advance_kernel(
+    x: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    c: np.ndarray,
+    dt: float,
+    phi_next: float,
+    parity: float,
+    u_b: float,
+    du_b: float,
+    vx: float,
+    vx_dot: float,
+) -> tuple[float, float, bool]:
+    """:func:`bound_step` over ``dt`` > 0 (none for ``dt`` ≤ 0), then :func:`healthy`:
+    (ω, g, healthy) at the control instant."""
+    if dt > 0.0:
+        bound_step(
+            x, p, dt, phi_next, parity, int(c[K_HARM]), u_b, du_b, vx, vx_dot, c[K_RADIUS],
+            c[K_LOAD], c[K_XBS_SLOPE], c[K_XBS_OFFSET], q, c[K_EDGE_VAR], c[K_BOUND_VAR],
+        )  # fmt: skip
+    return x[OMEGA], x[TYRE], healthy(x, p, c[K_TYRE_BOUND])
+
+
 # -- step object ---------------------------------------------------------------------------
 
 _warm = False
@@ -378,10 +443,9 @@ def warm_up() -> None:
     for n_x in (6, 7, 8, 9):  # the state sizes: 1 or 2 harmonics, with or without duty cycle
         x, p, q = np.zeros(n_x), np.eye(n_x), np.zeros(n_x)
         x[OMEGA] = 10.0
-        edge_step(x, p, 1e-3, 0.1, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
-                  750.0, 0.0, 0.0, q, 1e-8)  # fmt: skip
-        bound_step(x, p, 1e-3, 0.2, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
-                   750.0, 0.0, 0.0, q, 1e-8, 1e-4)  # fmt: skip
+        c = np.array([0.3, 750.0, 0.0, 0.0, 1e-8, 1e-4, 3000.0, (n_x - N_MOTION) // 2])
+        edge_kernel(x, p, q, c, 1e-3, 0.1, 1.0, 0.0, 0.0, 10.0, 0.0)
+        advance_kernel(x, p, q, c, 1e-3, 0.2, 1.0, 0.0, 0.0, 10.0, 0.0)
     _warm = True
 
 
@@ -414,6 +478,11 @@ class ModelAidedFilter:
         self._q[TYRE] = p.tyre_noise**2
         self._q[XBS] = p.xbs_noise**2
         self._q[N_MOTION:] = p.angle_error_noise**2
+        self._c = np.zeros(K_HARM + 1)  # the kernels' constants (layout K_*)
+        self._c[K_RADIUS], self._c[K_LOAD] = self._r, self._k
+        self._c[K_XBS_SLOPE], self._c[K_XBS_OFFSET] = self._cz, self._dz
+        self._c[K_EDGE_VAR], self._c[K_BOUND_VAR] = self._noise_var, self._bound_var
+        self._c[K_TYRE_BOUND], self._c[K_HARM] = self._tyre_bound, p.angle_harmonics
         self._x = np.zeros(n_x)
         self._p = np.zeros((n_x, n_x))
         self._err = np.zeros(n_x - N_MOTION)  # angle-error estimate kept across restarts
@@ -489,16 +558,15 @@ class ModelAidedFilter:
             return False
         dt = t_s - self._t_s
         u_b, du_b = self._brake_term(self._t_s)
-        innovation, sigma = edge_step(
-            self._x, self._p, dt, index * self._pitch, self._parity(index),
-            self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
-            self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
+        innovation, sigma, healthy = edge_kernel(
+            self._x, self._p, self._q, self._c, dt, index * self._pitch, self._parity(index),
+            u_b, du_b, self._vx, self._vx_dot,
         )  # fmt: skip
         if dt > 0.0:
             self._t_s = t_s
         self._index = index
         self.last_innovation = innovation / sigma  # normalised: ~N(0, 1) if Q and σ_φ fit
-        if not self._healthy() or abs(innovation) > self._lost:
+        if not healthy or abs(innovation) > self._lost:
             self.stop()
             return False
         return True
@@ -512,31 +580,20 @@ class ModelAidedFilter:
         result = None
         if self._t_s is not None:
             dt = t_s - self._t_s
+            u_b, du_b = self._brake_term(self._t_s)
+            nxt = self._index + 1
+            omega, tyre, healthy = advance_kernel(
+                self._x, self._p, self._q, self._c, dt, nxt * self._pitch, self._parity(nxt),
+                u_b, du_b, self._vx, self._vx_dot,
+            )  # fmt: skip
             if dt > 0.0:
-                u_b, du_b = self._brake_term(self._t_s)
-                nxt = self._index + 1
-                bound_step(
-                    self._x, self._p, dt, nxt * self._pitch, self._parity(nxt),
-                    self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
-                    self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
-                    self._bound_var,
-                )  # fmt: skip
                 self._t_s = t_s
-            if self._healthy():
-                result = float(self._x[OMEGA]), float(self._x[TYRE]) - self._u_next
+            if healthy:
+                result = omega, tyre - self._u_next
             else:
                 self.stop()
         self._t_ctrl, self._period_s, self._u_prev = t_s, period_s, self._u_next
         return result
-
-    def _healthy(self) -> bool:
-        x = self._x
-        return (
-            bool(np.isfinite(x).all())
-            and x[OMEGA] >= 0.0
-            and abs(x[TYRE]) < self._tyre_bound
-            and self._p[OMEGA, OMEGA] < 1e6
-        )
 
     @property
     def state(self) -> np.ndarray:

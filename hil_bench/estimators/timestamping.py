@@ -24,16 +24,24 @@ decay; after ``standstill_timeout_s`` without an edge the wheel is reported at r
 ``moving`` False) and the window is cleared so that the next motion starts a fresh fit. A
 negative fitted speed (the single-channel encoder cannot sense direction) is reported as rest.
 
+Cost (issue 10.3, a per-period budget): the window is a ring of two arrays and the normal
+equations over it — the per-edge cost, n ≈ 30 events — are one kernel, :func:`fit_window`,
+compiled by numba (``cache=True``); with numba disabled (``HIL_BENCH_JIT=0``) the same source runs
+as Python. Both give the bits of the plain-Python implementation it replaced: the operation
+order is kept and numba runs without ``fastmath`` (no reassociation, no FMA contraction). The
+per-period evaluation is plain floats (:meth:`PolyFit.motion`).
+
 References: R. Merry, M. van de Molengraft, M. Steinbuch, Mechatronics 20(1), 2010; 23(5), 2013.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass
+import os
 from enum import Enum
-from itertools import islice
+from typing import NamedTuple
+
+import numpy as np
 
 
 class FitMode(Enum):
@@ -45,11 +53,11 @@ class FitMode(Enum):
     STANDSTILL = "standstill"  #: no edge for longer than the timeout: at rest
 
 
-@dataclass(frozen=True, slots=True)
-class PolyFit:
+class PolyFit(NamedTuple):
     """A fitted polynomial around the latest edge: θ(t_k + dt) = θ_k + Σ_j c_j dt^j (SI units).
 
     ``coeffs[j]`` is c_j in rad/s^j; ``coeffs[0]`` is the fit's offset from the measured θ_k.
+    (A named tuple: built at every edge, cheaply.)
     """
 
     coeffs: tuple[float, ...]
@@ -58,7 +66,10 @@ class PolyFit:
 
     def angle_offset(self, dt_s: float) -> float:
         """θ(t_k + dt) − θ_k in rad."""
-        return sum(c * dt_s**j for j, c in enumerate(self.coeffs))
+        total = 0.0
+        for j, c in enumerate(self.coeffs):
+            total += c * dt_s**j
+        return total
 
     def derivative(self, order: int, dt_s: float) -> float:
         """d^order θ/dt^order at t_k + dt (order 1: ω in rad/s, 2: α in rad/s², 3: jerk)."""
@@ -67,10 +78,23 @@ class PolyFit:
             total += math.perm(j, order) * self.coeffs[j] * dt_s ** (j - order)
         return total
 
+    def motion(self, dt_s: float) -> tuple[float, float, float]:
+        """(θ − θ_k, ω, α) at t_k + dt in one pass: :meth:`angle_offset`, :meth:`derivative`
+        of orders 1 and 2, with their arithmetic (each term c_j·j!/(j−d)!·dt^(j−d), summed
+        from the lowest power up)."""
+        offset = omega = alpha = 0.0
+        powers = [dt_s**j for j in range(len(self.coeffs))]
+        for j, c in enumerate(self.coeffs):
+            offset += c * powers[j]
+            if j >= 1:
+                omega += j * c * powers[j - 1]  # j = perm(j, 1)
+            if j >= 2:
+                alpha += j * (j - 1) * c * powers[j - 2]  # j (j − 1) = perm(j, 2)
+        return offset, omega, alpha
 
-@dataclass(frozen=True, slots=True)
-class TimeStampingResult:
-    """The time-stamping estimate at one instant."""
+
+class TimeStampingResult(NamedTuple):
+    """The time-stamping estimate at one instant (a named tuple: built every period)."""
 
     mode: FitMode
     angle_rad: float  #: estimated angle (unwrapped, nominal edge angles), clamped if enabled
@@ -111,81 +135,70 @@ class TimeStampingFit:
         self._clamp = clamp
         self._overdue_factor = overdue_factor
         self._timeout_s = standstill_timeout_s
-        self._max_span_ticks = None if max_span_s is None else max_span_s / timer_tick_s
-        self._buffer: deque[tuple[int, float]] = deque(maxlen=(events - 1) * skip + 1)
-        self._fit: PolyFit | None = None
+        # the kernel takes a float; a negative cap means none
+        self._max_span_ticks = -1.0 if max_span_s is None else max_span_s / timer_tick_s
+        # the window: a ring of the last (n − 1)·s + 1 edges, newest at ``_head``
+        size = (events - 1) * skip + 1
+        self._ticks = np.zeros(size, dtype=np.int64)
+        self._positions = np.zeros(size)
+        self.reset()
 
     def reset(self) -> None:
-        self._buffer.clear()
-        self._fit = None
+        self._count = 0  # edges in the ring
+        self._head = -1
+        self._latest: tuple[int, float] | None = None
+        self._fit: PolyFit | None = None
+        self._omega_k = 0.0  # the cached fit's ω at the latest edge
 
     def push(self, ticks: int, position: float) -> None:
         """Add an edge: capture time (unwrapped ticks) and position (edge pitches)."""
-        self._buffer.append((ticks, position))
+        size = self._ticks.shape[0]
+        head = self._head + 1
+        if head == size:
+            head = 0
+        self._ticks[head] = ticks
+        self._positions[head] = position
+        self._head = head
+        if self._count < size:
+            self._count += 1
+        self._latest = (ticks, position)
         self._fit = None
 
     @property
     def latest(self) -> tuple[int, float] | None:
         """(ticks, position) of the latest edge, or None."""
-        return self._buffer[-1] if self._buffer else None
+        return self._latest
 
     def fit(self) -> PolyFit | None:
         """The polynomial through the window (cached until the next push); None below 2 edges."""
-        if self._fit is not None or len(self._buffer) < 2:
+        if self._fit is not None or self._count < 2:
             return self._fit
-        used = list(islice(reversed(self._buffer), 0, None, self._skip))[: self._events]
-        t_k, pos_k = used[0]
-        capped = False
-        if self._max_span_ticks is not None and t_k - used[-1][0] > self._max_span_ticks:
-            # time cap (extension): drop events older than the cap, keep at least m + 2
-            keep = sum(1 for t, _ in used if t_k - t <= self._max_span_ticks)
-            used = used[: max(keep, self._order + 2)]
-            capped = True
-        span_ticks = t_k - used[-1][0]
-        if span_ticks <= 0:
+        used, span_ticks, capped, p0, p1, p2, p3 = fit_window(
+            self._ticks, self._positions, self._head, self._count, self._skip, self._events,
+            self._order, self._max_span_ticks,
+        )  # fmt: skip
+        if used == 0:
             return None
-        order = min(self._order, len(used) - 1)
-        # Normal equations in scaled time τ ∈ [−1, 0] (Merry 2010), written out for m ≤ 3:
-        # for n ≈ 20 plain Python beats numpy's per-call overhead several times over.
-        inv_span = 1.0 / span_ticks
-        s1 = s2 = s3 = s4 = s5 = s6 = 0.0  # Σ τ^j
-        r0 = r1 = r2 = r3 = 0.0  # Σ τ^j y
-        for t, pos in used:
-            x = (t - t_k) * inv_span
-            y = pos - pos_k
-            x2 = x * x
-            x3 = x2 * x
-            s1 += x
-            s2 += x2
-            s3 += x3
-            s4 += x2 * x2
-            s5 += x3 * x2
-            s6 += x3 * x3
-            r0 += y
-            r1 += x * y
-            r2 += x2 * y
-            r3 += x3 * y
-        sums = (float(len(used)), s1, s2, s3, s4, s5, s6)
-        rhs = [r0, r1, r2, r3][: order + 1]
-        size = order + 1
-        p = _solve([[sums[i + j] for j in range(size)] for i in range(size)], rhs)
+        # back from scaled time τ = (t − t_k)/span and pitches to seconds and radians
+        size = min(self._order, used - 1) + 1
         span_s = span_ticks * self._tick_s
+        p = (p0, p1, p2, p3)
         coeffs = tuple(p[j] * self._pitch_rad / span_s**j for j in range(size))
-        self._fit = PolyFit(coeffs, len(used), full=capped or len(used) == self._events)
+        self._fit = PolyFit(coeffs, used, capped or used == self._events)
+        self._omega_k = self._fit.derivative(1, 0.0)
         return self._fit
 
     def evaluate(self, gap_s: float) -> TimeStampingResult:
         """Angle, speed and acceleration ``gap_s`` after the latest edge (module docstring)."""
-        latest = self.latest
+        latest = self._latest
         fit = self.fit()
         if latest is None or fit is None:
             return TimeStampingResult(FitMode.EMPTY, 0.0, 0.0, 0.0, gap_s)
         theta_k = latest[1] * self._pitch_rad
         if gap_s > self._timeout_s:
-            self._buffer.clear()
-            self._fit = None
+            self.reset()
             return TimeStampingResult(FitMode.STANDSTILL, theta_k, 0.0, 0.0, gap_s)
-        omega_k = fit.derivative(1, 0.0)
+        omega_k = self._omega_k
         overdue_s = self._overdue_factor * self._pitch_rad / omega_k if omega_k > 0 else 0.0
         if gap_s > overdue_s:
             # Bound decaying like 1/gap from the speed at the overdue instant (departure, above).
@@ -193,38 +206,118 @@ class TimeStampingFit:
             return TimeStampingResult(
                 FitMode.DECAY, theta_k + self._pitch_rad, omega, -omega / gap_s, gap_s
             )
-        angle = theta_k + fit.angle_offset(gap_s)
+        offset, omega, alpha = fit.motion(gap_s)
+        angle = theta_k + offset
         if self._clamp:  # Merry 2010: the angle stays in the quantisation interval
             angle = min(max(angle, theta_k), theta_k + self._pitch_rad)
-        omega = fit.derivative(1, gap_s)
-        alpha = fit.derivative(2, gap_s)
         if omega <= 0.0:
             return TimeStampingResult(FitMode.FIT, angle, 0.0, 0.0, gap_s)
         return TimeStampingResult(FitMode.FIT, angle, omega, alpha, gap_s)
 
 
-def _solve(a: list[list[float]], b: list[float]) -> list[float]:
-    """Solve the small symmetric positive definite system a x = b (Cholesky, a = L Lᵀ)."""
-    n = len(b)
-    low = [[0.0] * n for _ in range(n)]
+# -- kernel --------------------------------------------------------------------------------
+# fmt: off
+
+
+def fit_window(ticks: np.ndarray, positions: np.ndarray, head: int, count: int, skip: int,
+               events: int, order: int, max_span_ticks: float
+               ) -> tuple[int, int, bool, float, float, float, float]:
+    """The least-squares polynomial through the ring's window, in scaled units (Merry 2010).
+
+    The ring holds ``count`` edges, newest at ``head``; the fit uses every ``skip``-th one from
+    the newest (k, k − s, …, at most ``events``), the time cap leaving out those older than
+    ``max_span_ticks`` (≥ 0; keeps at least m + 2). Returns (events used, span in ticks, capped,
+    p_0 … p_3) with θ − θ_k = Δ Σ_j p_j τ^j, τ = (t − t_k)/span ∈ [−1, 0], Δ the pitch
+    (p_j = 0 above the order used); events used = 0 when the span is not positive.
+    """
+    size = ticks.shape[0]
+    used = (count - 1) // skip + 1
+    if used > events:
+        used = events
+    t_k = ticks[head]
+    pos_k = positions[head]
+    capped = False
+    if max_span_ticks >= 0.0 and t_k - ticks[(head - (used - 1) * skip) % size] > max_span_ticks:
+        # time cap (extension): drop events older than the cap, keep at least m + 2
+        keep = 0
+        for i in range(used):
+            if t_k - ticks[(head - i * skip) % size] <= max_span_ticks:
+                keep += 1
+        used = min(used, max(keep, order + 2))
+        capped = True
+    span_ticks = t_k - ticks[(head - (used - 1) * skip) % size]
+    if span_ticks <= 0:
+        return 0, 0, False, 0.0, 0.0, 0.0, 0.0
+    m = min(order, used - 1)
+    # Normal equations in scaled time τ ∈ [−1, 0] (Merry 2010), written out for m ≤ 3
+    inv_span = 1.0 / span_ticks
+    s1 = s2 = s3 = s4 = s5 = s6 = 0.0  # Σ τ^j
+    r0 = r1 = r2 = r3 = 0.0  # Σ τ^j y
+    for i in range(used):
+        at = (head - i * skip) % size
+        x = (ticks[at] - t_k) * inv_span
+        y = positions[at] - pos_k
+        x2 = x * x
+        x3 = x2 * x
+        s1 += x
+        s2 += x2
+        s3 += x3
+        s4 += x2 * x2
+        s5 += x3 * x2
+        s6 += x3 * x3
+        r0 += y
+        r1 += x * y
+        r2 += x2 * y
+        r3 += x3 * y
+    sums = (float(used), s1, s2, s3, s4, s5, s6)
+    rhs = (r0, r1, r2, r3)
+    # Cholesky of the (m+1)×(m+1) matrix A_ij = Σ τ^(i+j): A = L Lᵀ, then L z = r, Lᵀ p = z
+    n = m + 1
+    low = np.zeros((4, 4))
     for i in range(n):
-        row = low[i]
         for j in range(i + 1):
-            other = low[j]
-            acc = a[i][j]
+            acc = sums[i + j]
             for k in range(j):
-                acc -= row[k] * other[k]
-            row[j] = math.sqrt(acc) if i == j else acc / other[j]
-    z = [0.0] * n
+                acc -= low[i, k] * low[j, k]
+            if i == j:
+                if acc < 0.0:
+                    raise ValueError("math domain error")  # as math.sqrt in Python
+                low[i, j] = math.sqrt(acc)
+            else:
+                low[i, j] = acc / low[j, j]
+    z = np.zeros(4)
     for i in range(n):
-        acc = b[i]
+        acc = rhs[i]
         for k in range(i):
-            acc -= low[i][k] * z[k]
-        z[i] = acc / low[i][i]
-    x = [0.0] * n
+            acc -= low[i, k] * z[k]
+        z[i] = acc / low[i, i]
+    p = np.zeros(4)
     for i in range(n - 1, -1, -1):
         acc = z[i]
         for k in range(i + 1, n):
-            acc -= low[k][i] * x[k]
-        x[i] = acc / low[i][i]
-    return x
+            acc -= low[k, i] * p[k]
+        p[i] = acc / low[i, i]
+    return (int(used), int(span_ticks), capped,
+            float(p[0]), float(p[1]), float(p[2]), float(p[3]))
+
+
+# fmt: on
+
+
+def _jit_enabled() -> bool:
+    """numba unless ``HIL_BENCH_JIT=0`` (as :mod:`hil_bench.estimators.xbs_kernels`)."""
+    return os.environ.get("HIL_BENCH_JIT", "1") != "0"
+
+
+#: True when :func:`fit_window` is numba-compiled (cached on disk next to this module).
+COMPILED = False
+if _jit_enabled():
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is in the lock; the Python path is the same
+        pass
+    else:
+        fit_window = njit(cache=True)(fit_window)
+        COMPILED = True
+        # Load (or compile) the machine code now, at import, not inside the first edge's period.
+        fit_window(np.arange(4, dtype=np.int64), np.arange(4.0), 3, 4, 1, 4, 3, -1.0)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from hil_bench.clock import TIMER_MODULUS
 from hil_bench.estimators.edge_unwrap import EdgeSequencer
@@ -161,9 +161,8 @@ class WheelSpeedParams:
         return tuple(f.name for f in fields(cls))
 
 
-@dataclass(frozen=True)
-class WheelSpeed:
-    """The estimate at one control instant."""
+class WheelSpeed(NamedTuple):
+    """The estimate at one control instant (a named tuple: built every period, cheaply)."""
 
     omega_raw_radps: float  #: time-stamping alone
     alpha_raw_radps2: float
