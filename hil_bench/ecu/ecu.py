@@ -117,9 +117,14 @@ class Ecu:
         """Compute control period ``period_end.step``; ``None`` marks a sample that did not arrive.
 
         ``truth`` is read only in the ``signals: true`` research mode (and by ``slip_truth``).
+
+        Per-period cost (issue 10.3, ``hil-bench bench ecu``): the glue is plain floats in
+        local names; the two small tuples (``ControlInput``, ``BrakeCommand``) are built
+        positionally, ``EcuEstimates`` by keyword (its field list grows).
         """
         s = self.setup
         dt = s.control_period_s
+        radius = s.radius_m
         t_s = self._clock(period_end.t_ticks) * s.timer_tick_s
 
         diagnosis = self.diagnostics.step(
@@ -134,74 +139,77 @@ class Ecu:
         degraded = diagnosis.degraded
         v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
         drum = self.drum_speed.step(v_mps)
+        vx, vx_dot = drum.vx_mps, drum.vx_dot_mps2
         p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
         if p_bar is not None:
             self._pressure_bar = p_bar
         # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
-        self.wheel_speed.set_inputs(self._pressure_bar * 1e5, drum.vx_mps, drum.vx_dot_mps2)
-        self.wheel_speed.push_edges(edges)
-        wheel = self.wheel_speed.estimate(t_s)
+        wheel_speed = self.wheel_speed
+        wheel_speed.set_inputs(self._pressure_bar * 1e5, vx, vx_dot)
+        wheel_speed.push_edges(edges)
+        wheel = wheel_speed.estimate(t_s)
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
 
         # slides: z1 = R ω̇ − v̇_x (wheel acceleration offset), from Part II and the drum speed
-        z1 = s.radius_m * wheel.alpha_radps2 - drum.vx_dot_mps2
-        z1_in = z1 if (wheel.moving and drum.valid and not degraded.freeze_observers) else None
-        vx = drum.vx_mps
+        z1 = radius * wheel.alpha_radps2 - vx_dot
+        freeze = degraded.freeze_observers
+        z1_in = z1 if (wheel.moving and drum.valid and not freeze) else None
         if degraded.reset_observers:
             self.switched_adaptive.reset()
             self.augmented_state.reset()
         # exact slip rate λ̇ = (z1 − λ v̇_x)/v_x needs the slip: from the ECU's own ω̂ and v_x
-        slip = (s.radius_m * wheel.omega_radps - vx) / vx if vx > 0 else None
+        slip = (radius * wheel.omega_radps - vx) / vx if vx > 0 else None
         edge_period_s = self.edge_period.step(edges, period_end.t_ticks)
-        obs_in = (z1_in, u_pa_per_s, vx, dt, slip, drum.vx_dot_mps2, edge_period_s)
-        if degraded.freeze_observers and self._sa is not None:
+        if freeze and self._sa is not None:
             # frozen: hold the last estimates; integrating the untrusted u and v_x would drift
             sa, aug = self._sa._replace(valid=False), self._aug._replace(valid=False)
             self.excitation.push(_NO_EXCITATION)
         else:
-            sa = _guarded_step(self.switched_adaptive, *obs_in)
-            aug = _guarded_step(self.augmented_state, *obs_in)
+            obs_in = (z1_in, u_pa_per_s, vx, dt, slip, vx_dot, edge_period_s)
+            sa = _guarded_step(self.switched_adaptive, obs_in)
+            aug = _guarded_step(self.augmented_state, obs_in)
             self.excitation.push(self.switched_adaptive.psi)
         self._sa, self._aug = sa, aug
         pe_eig_min, pe_eig_max = self.excitation.eigenvalues()
 
-        braking = t_s >= s.braking_start_s and vx >= s.stop_speed_mps
-        if self.setup.use_true_signals and truth is not None:
+        if s.use_true_signals and truth is not None:
+            braking = t_s >= s.braking_start_s and truth.vx_mps >= s.stop_speed_mps
             inp = ControlInput(
-                t_s=t_s,
-                omega_radps=truth.omega_radps,
-                alpha_radps2=truth.alpha_radps2,
-                z1_mps2=s.radius_m * truth.alpha_radps2 - truth.ax_mps2,
-                vx_mps=truth.vx_mps,
-                vx_dot_mps2=truth.ax_mps2,
-                pressure_bar=truth.pressure_bar,
-                xbs=truth.xbs,
-                slip=truth.slip,
-                braking=t_s >= s.braking_start_s and truth.vx_mps >= s.stop_speed_mps,
+                t_s,
+                truth.omega_radps,
+                truth.alpha_radps2,
+                radius * truth.alpha_radps2 - truth.ax_mps2,  # z1
+                truth.vx_mps,
+                truth.ax_mps2,
+                truth.pressure_bar,
+                truth.xbs,
+                truth.slip,
+                braking,
             )
         else:
+            braking = t_s >= s.braking_start_s and vx >= s.stop_speed_mps
             inp = ControlInput(
-                t_s=t_s,
-                omega_radps=wheel.omega_radps,
-                alpha_radps2=wheel.alpha_radps2,
-                z1_mps2=z1,
-                vx_mps=vx,
-                vx_dot_mps2=drum.vx_dot_mps2,
-                pressure_bar=self._pressure_bar,
-                xbs=sa.xbs_hat,
-                slip=truth.slip if truth is not None else None,
-                braking=braking,
+                t_s,
+                wheel.omega_radps,
+                wheel.alpha_radps2,
+                z1,
+                vx,
+                vx_dot,
+                self._pressure_bar,
+                sa.xbs_hat,
+                truth.slip if truth is not None else None,
+                braking,
             )
         out = self.controller.step(inp, dt)
-        requested = self._fallback.step(
-            out.pressure_cmd_bar, self._pressure_bar, inp.braking, degraded.abs_fallback
-        )
-        phase = PHASE_FALLBACK if degraded.abs_fallback and inp.braking else out.phase
+        fallback = degraded.abs_fallback
+        requested = self._fallback.step(out.pressure_cmd_bar, self._pressure_bar, braking, fallback)
+        phase = PHASE_FALLBACK if fallback and braking else out.phase
         cmd_bar = _quantise_command(requested, s.max_pressure_bar)
         self._last_cmd_bar = cmd_bar
-        command = BrakeCommand(step=period_end.step, pressure_cmd_bar=cmd_bar)
+        step = period_end.step
+        command = BrakeCommand(step, cmd_bar)
         estimates = EcuEstimates(
-            step=period_end.step,
+            step=step,
             t_s=t_s,
             omega_raw_radps=wheel.omega_raw_radps,
             alpha_raw_radps2=wheel.alpha_raw_radps2,
@@ -278,7 +286,7 @@ class SafePressure:
 XBS_PLAUSIBLE = 1e3
 
 
-def _guarded_step(observer: Any, *inputs: Any) -> Any:
+def _guarded_step(observer: Any, inputs: tuple[Any, ...]) -> Any:
     """One observer step; an observer whose state diverged (overflow, non-finite or implausible
     output) is re-initialised and steps again, as an ECU resets a diverged estimator."""
     try:
@@ -295,5 +303,7 @@ def _quantise_command(pressure_bar: float, max_bar: float) -> float:
     """Clamp to [0, max] and round to the command frame's resolution (lossless on the wire)."""
     if not math.isfinite(pressure_bar):
         pressure_bar = 0.0
-    clamped = min(max(pressure_bar, 0.0), max_bar)
+    # min(max(p, 0), max_bar) with comparisons (what min and max do, without their call cost)
+    clamped = 0.0 if pressure_bar < 0.0 else pressure_bar
+    clamped = max_bar if clamped > max_bar else clamped
     return round(clamped / COMMAND_RESOLUTION_BAR) * COMMAND_RESOLUTION_BAR

@@ -79,18 +79,23 @@ class PolyFit(NamedTuple):
         return total
 
     def motion(self, dt_s: float) -> tuple[float, float, float]:
-        """(θ − θ_k, ω, α) at t_k + dt in one pass: :meth:`angle_offset`, :meth:`derivative`
-        of orders 1 and 2, with their arithmetic (each term c_j·j!/(j−d)!·dt^(j−d), summed
-        from the lowest power up)."""
-        offset = omega = alpha = 0.0
-        powers = [dt_s**j for j in range(len(self.coeffs))]
-        for j, c in enumerate(self.coeffs):
-            offset += c * powers[j]
-            if j >= 1:
-                omega += j * c * powers[j - 1]  # j = perm(j, 1)
-            if j >= 2:
-                alpha += j * (j - 1) * c * powers[j - 2]  # j (j − 1) = perm(j, 2)
-        return offset, omega, alpha
+        """(θ − θ_k, ω, α) at t_k + dt in one call, per order written out: the values of
+        :meth:`angle_offset` and :meth:`derivative` (orders 1, 2) bit for bit — each term
+        (j!/(j−d)!·c_j)·dt^(j−d) with dt^j as ``dt**j``, summed from 0.0 and the lowest power up
+        (dt⁰ = 1 and dt¹ = dt exactly)."""
+        c = self.coeffs
+        if len(c) == 4:
+            c0, c1, c2, c3 = c
+            dt2, dt3 = dt_s**2, dt_s**3
+            return (
+                0.0 + c0 + c1 * dt_s + c2 * dt2 + c3 * dt3,
+                0.0 + c1 + 2 * c2 * dt_s + 3 * c3 * dt2,
+                0.0 + 2 * c2 + 6 * c3 * dt_s,
+            )
+        if len(c) == 3:
+            c0, c1, c2 = c
+            return 0.0 + c0 + c1 * dt_s + c2 * dt_s**2, 0.0 + c1 + 2 * c2 * dt_s, 0.0 + 2 * c2
+        return self.angle_offset(dt_s), self.derivative(1, dt_s), self.derivative(2, dt_s)
 
 
 class TimeStampingResult(NamedTuple):
@@ -179,14 +184,16 @@ class TimeStampingFit:
         )  # fmt: skip
         if used == 0:
             return None
-        # back from scaled time τ = (t − t_k)/span and pitches to seconds and radians
-        size = min(self._order, used - 1) + 1
+        # back from scaled time τ = (t − t_k)/span and pitches to seconds and radians:
+        # c_j = p_j Δ / span^j (span⁰ = 1 exactly), for the order the window allows
+        order = min(self._order, used - 1)
         span_s = span_ticks * self._tick_s
-        p = (p0, p1, p2, p3)
-        coeffs = tuple(p[j] * self._pitch_rad / span_s**j for j in range(size))
-        self._fit = PolyFit(coeffs, used, capped or used == self._events)
-        self._omega_k = self._fit.derivative(1, 0.0)
-        return self._fit
+        pitch = self._pitch_rad
+        coeffs = (p0 * pitch, p1 * pitch / span_s, p2 * pitch / span_s**2, p3 * pitch / span_s**3)
+        fit = PolyFit(coeffs[: order + 1], used, capped or used == self._events)
+        self._fit = fit
+        self._omega_k = fit.motion(0.0)[1]  # ω at the latest edge (= fit.derivative(1, 0.0))
+        return fit
 
     def evaluate(self, gap_s: float) -> TimeStampingResult:
         """Angle, speed and acceleration ``gap_s`` after the latest edge (module docstring)."""

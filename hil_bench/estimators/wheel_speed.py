@@ -49,6 +49,7 @@ if TYPE_CHECKING:
 METHODS = ("compensated", "raw", "notch", "tooth_table", "model_aided")
 EDGE_MODES = ("rising", "both")
 _TIMER_MOD = TIMER_MODULUS
+_FIT, _EMPTY, _STANDSTILL = FitMode.FIT, FitMode.EMPTY, FitMode.STANDSTILL
 
 
 @dataclass(frozen=True)
@@ -195,6 +196,8 @@ class WheelSpeedEstimator:
         p = params
         n_e = p.edges_per_rev
         self._pitch_rad = 2.0 * math.pi / n_e
+        self._tick_s = p.timer_tick_s
+        self._method = p.method
         # edges a fault stays inside the fit window (no learning from such windows)
         self._window_edges = (p.fit_events - 1) * p.fit_skip + 1
         self._seq = EdgeSequencer(
@@ -337,8 +340,7 @@ class WheelSpeedEstimator:
                     )
                     self._corrected.push(accepted.ticks, position)
                 if self._model is not None and self._model.running:
-                    tick_s = self.params.timer_tick_s
-                    self._model.edge(accepted.ticks * tick_s, accepted.index)
+                    self._model.edge(accepted.ticks * self._tick_s, accepted.index)
                 self._edges_since_fault += 1
                 self._new_edge = True
 
@@ -368,13 +370,14 @@ class WheelSpeedEstimator:
 
     def _gap_s(self, t_s: float, ticks: int) -> float:
         """Seconds from the edge at unwrapped ``ticks`` to the control instant ``t_s``."""
-        t_ticks = t_s / self.params.timer_tick_s
+        tick_s = self._tick_s
+        t_ticks = t_s / tick_s
         if self._offset_ticks is None:
             d = (t_ticks - ticks) % _TIMER_MOD
             if d >= _TIMER_MOD / 2:
                 d -= _TIMER_MOD
             self._offset_ticks = round((t_ticks - ticks - d) / _TIMER_MOD) * float(_TIMER_MOD)
-        return (t_ticks - ticks - self._offset_ticks) * self.params.timer_tick_s
+        return (t_ticks - ticks - self._offset_ticks) * tick_s
 
     def estimate(self, t_s: float) -> WheelSpeed:
         """The estimate at the control instant ``t_s`` (plant time, s; module docstring)."""
@@ -390,42 +393,42 @@ class WheelSpeedEstimator:
             return WheelSpeed(0.0, 0.0, 0.0, 0.0, angle, False, fault, at_rest)
         raw = self._raw.evaluate(self._gap_s(t_s, latest[0]))
         fit = self._raw.fit()
-        if raw.mode is FitMode.STANDSTILL:
+        mode = raw.mode
+        if mode is _STANDSTILL:
             self._seq.forget_timing()
             self._restart_sequence()
             self._speed_hint = 0.0
             self._rest_angle_rad = raw.angle_rad
             return WheelSpeed(0.0, 0.0, 0.0, 0.0, raw.angle_rad, False, fault, True)
         self._rest_angle_rad = None
-        moving = raw.mode is not FitMode.EMPTY
-        valid = raw.mode is FitMode.FIT and fit is not None and fit.full
-        self._speed_hint = raw.omega_radps
-        omega, alpha = raw.omega_radps, raw.alpha_radps2
-        method = self.params.method
-        if raw.mode is not FitMode.FIT or fit is None:
+        moving = mode is not _EMPTY
+        valid = mode is _FIT and fit is not None and fit.full
+        omega_raw, alpha_raw = raw.omega_radps, raw.alpha_radps2
+        self._speed_hint = omega_raw
+        omega, alpha = omega_raw, alpha_raw
+        method = self._method
+        if mode is not _FIT or fit is None:
             if method == "notch":
                 for notch in self._notches:
                     notch.reset()
             self._comp_edge = None
             if self._model is not None:
                 self._model.stop()
-                self._model.advance(latest[0] * self.params.timer_tick_s + raw.gap_s)
+                self._model.advance(latest[0] * self._tick_s + raw.gap_s)
+        elif method == "model_aided":
+            omega, alpha = self._model_aided(fit, latest, raw.gap_s, valid, omega, alpha)
         elif method == "compensated":
             omega, alpha = self._compensated(fit, latest[1], raw.gap_s, new_edge, valid)
         elif method == "notch":
-            omega = self._notches[0].step(raw.omega_radps, raw.omega_radps, dt_call_s)
-            alpha = self._notches[1].step(raw.alpha_radps2, raw.omega_radps, dt_call_s)
-        elif method == "model_aided":
-            omega, alpha = self._model_aided(fit, latest, raw.gap_s, valid, omega, alpha)
+            omega = self._notches[0].step(omega_raw, omega_raw, dt_call_s)
+            alpha = self._notches[1].step(alpha_raw, omega_raw, dt_call_s)
         elif method == "tooth_table" and self._corrected is not None:
             corrected = self._corrected.evaluate(raw.gap_s)
-            if corrected.mode is FitMode.FIT:
+            if corrected.mode is _FIT:
                 omega, alpha = corrected.omega_radps, corrected.alpha_radps2
-        if raw.omega_radps == 0.0:  # the fit says the wheel stopped: so does every method
+        if omega_raw == 0.0:  # the fit says the wheel stopped: so does every method
             omega = alpha = 0.0
-        return WheelSpeed(
-            raw.omega_radps, raw.alpha_radps2, omega, alpha, raw.angle_rad, moving, fault, valid
-        )
+        return WheelSpeed(omega_raw, alpha_raw, omega, alpha, raw.angle_rad, moving, fault, valid)
 
     def _model_aided(
         self,
@@ -440,7 +443,7 @@ class WheelSpeedEstimator:
         latest edge once the wheel turns fast enough; the raw fit until then."""
         model = self._model
         assert model is not None
-        t_edge_s = latest[0] * self.params.timer_tick_s
+        t_edge_s = latest[0] * self._tick_s
         if not model.running and valid and omega_raw >= self.params.freeze_speed_radps:
             order = self.params.fit_order
             alpha_k = fit.derivative(2, 0.0) if order >= 2 else 0.0
