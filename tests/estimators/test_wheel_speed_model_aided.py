@@ -5,6 +5,7 @@ for the measurements."""
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
@@ -262,3 +263,100 @@ def test_the_kernel_is_compiled_with_a_cache() -> None:
     """numba compiles the kernel once per machine (cache=True): later processes load it."""
     for kernel in (model_aided.predict, model_aided.edge_step, model_aided.bound_step):
         assert kernel._cache is not None and type(kernel._cache).__name__ == "FunctionCache"
+    for kernel in (model_aided.edge_kernel, model_aided.advance_kernel, model_aided.healthy):
+        assert kernel._cache is not None and type(kernel._cache).__name__ == "FunctionCache"
+
+
+# -- the per-call kernels against the previous implementation (issue 10.3) ------------------
+
+
+def _legacy_healthy(f: model_aided.ModelAidedFilter) -> bool:
+    """ModelAidedFilter._healthy as it was (main @ f5bd032): numpy on the state."""
+    x = f._x
+    return (
+        bool(np.isfinite(x).all())
+        and x[model_aided.OMEGA] >= 0.0
+        and abs(x[model_aided.TYRE]) < f._tyre_bound
+        and f._p[model_aided.OMEGA, model_aided.OMEGA] < 1e6
+    )
+
+
+def _legacy_edge(f: model_aided.ModelAidedFilter, t_s: float, index: int) -> bool:
+    """ModelAidedFilter.edge as it was: edge_step with every constant an argument, then the
+    health check in Python."""
+    if f._t_s is None:
+        return False
+    dt = t_s - f._t_s
+    u_b, du_b = f._brake_term(f._t_s)
+    innovation, sigma = model_aided.edge_step(
+        f._x, f._p, dt, index * f._pitch, f._parity(index), f.params.angle_harmonics, u_b,
+        du_b, f._vx, f._vx_dot, f._r, f._k, f._cz, f._dz, f._q, f._noise_var,
+    )  # fmt: skip
+    if dt > 0.0:
+        f._t_s = t_s
+    f._index = index
+    f.last_innovation = innovation / sigma
+    if not _legacy_healthy(f) or abs(innovation) > f._lost:
+        f.stop()
+        return False
+    return True
+
+
+def _legacy_advance(f: model_aided.ModelAidedFilter, t_s: float) -> tuple[float, float] | None:
+    """ModelAidedFilter.advance as it was."""
+    period_s = t_s - f._t_ctrl if f._t_ctrl is not None and t_s > f._t_ctrl else f._period_s
+    result = None
+    if f._t_s is not None:
+        dt = t_s - f._t_s
+        if dt > 0.0:
+            u_b, du_b = f._brake_term(f._t_s)
+            nxt = f._index + 1
+            model_aided.bound_step(
+                f._x, f._p, dt, nxt * f._pitch, f._parity(nxt), f.params.angle_harmonics,
+                u_b, du_b, f._vx, f._vx_dot, f._r, f._k, f._cz, f._dz, f._q, f._noise_var,
+                f._bound_var,
+            )  # fmt: skip
+            f._t_s = t_s
+        if _legacy_healthy(f):
+            result = float(f._x[model_aided.OMEGA]), float(f._x[model_aided.TYRE]) - f._u_next
+        else:
+            f.stop()
+    f._t_ctrl, f._period_s, f._u_prev = t_s, period_s, f._u_next
+    return result
+
+
+@pytest.mark.parametrize("both_edges", [False, True])
+def test_filter_steps_are_the_previous_implementations_bit_for_bit(both_edges: bool) -> None:
+    """An ABS-like braked wheel through two filters, one with ``edge`` and ``advance`` as they
+    were: every output and the state are equal exactly, period by period. Every 150th edge
+    carries the next edge's index, a pitch off: the filter is lost there and is restarted from
+    the motion (both alike), so the divergence path is compared too."""
+    n_e = 120 if both_edges else 60
+    motion = braked_wheel(20.0, abs_like_pressure, 1.2)
+    edges = synth.edge_times(motion, 1.2, n_e, synth.eccentric_error(1.5e-3, 0.3, 5e-5))
+    pa = model_aided.ModelAidedParams(R, INERTIA, LOAD, GAIN_NM_PER_BAR * 1e-5, n_e, both_edges)
+    runs = []
+    for legacy in (False, True):
+        f = model_aided.ModelAidedFilter(pa)
+        edge = types.MethodType(_legacy_edge, f) if legacy else f.edge
+        advance = types.MethodType(_legacy_advance, f) if legacy else f.advance
+        out, lost, k = [], 0, 0
+        for step in range(1, 1201):
+            t_ctrl = step * 1e-3
+            f.set_inputs(abs_like_pressure(t_ctrl) * 1e5, 20.0, 0.0)
+            while k < len(edges) and edges[k].t_s < t_ctrl:
+                e = edges[k]
+                index = e.j + 1 if k % 150 == 149 else e.j
+                k += 1
+                t_edge = e.ticks * 1e-6
+                if not f.running:
+                    f.start(t_edge, index, motion.omega(t_edge), motion.alpha(t_edge))
+                elif not edge(t_edge, index):
+                    lost += 1
+                out.append(f.last_innovation)
+            out.append(advance(t_ctrl))
+            out.append(f.state.tobytes())
+        runs.append((out, lost))
+    (new, new_lost), (old, old_lost) = runs
+    assert new_lost == old_lost >= 3
+    assert new == old  # exact: floats, states as bytes
