@@ -53,3 +53,15 @@ def test_report_names_every_part():
     assert all(name in text for name in us)
     with pytest.raises(ValueError):
         bench.run_ecu_bench(0)
+
+
+def test_best_p50_is_the_median_of_each_periods_fastest_repeat():
+    """Two repeats of three periods (ns): pooled p50 of all six samples, and the p50 over the
+    per-period minima (2, 1, 3), which preemption in one repeat cannot inflate."""
+    s = bench._stats_us([[5000, 1000, 9000], [2000, 8000, 3000]])
+    assert s["p50"] == 5.0  # sorted 1 2 3 5 8 9 (µs), element n // 2
+    assert s["p50_best"] == 2.0
+    assert s["mean"] == pytest.approx(28.0 / 6)
+    with pytest.raises(ValueError):  # repeats of different lengths are a bug, not a figure
+        bench._stats_us([[1, 2], [3]])
+    assert "best p50" in bench.format_result(bench.run_ecu_bench(1, bench.SCENARIO, SHORT))

@@ -13,9 +13,12 @@ built from the same scenario, ``repeats`` times:
   its parts, less the wrappers' own cost (calibrated on a no-op and printed).
 
 Every replay must reproduce the recorded commands bit for bit (else the bench raises): the
-numbers are those of the run that was recorded. ``hil-bench bench ecu`` prints the result;
-the per-period budget it checks against is issue 10's (``Ecu.step`` ≤ 40 µs p50, the plant's
-step ≤ 30 µs).
+numbers are those of the run that was recorded. Beside p50/p99/mean over all repeats, each part
+has ``p50_best``: the p50 over periods of each period's fastest repeat — what the code costs
+when nothing preempts it, the figure to compare on a shared machine (other load inflates every
+sample it hits, and the best of a few repeats removes most of that). ``hil-bench bench ecu``
+prints the result; the per-period budget it checks against is issue 10's (``Ecu.step``
+≤ 40 µs p50, the plant's step ≤ 30 µs).
 """
 
 from __future__ import annotations
@@ -193,13 +196,16 @@ def wrapper_overhead_ns(n: int = 20000) -> float:
     return float(statistics.median(samples))
 
 
-def _stats_us(ns: list[int]) -> dict[str, float]:
-    s = sorted(ns)
+def _stats_us(repeats: list[list[int]]) -> dict[str, float]:
+    """p50, p99, mean over all samples of all repeats; p50_best over the per-period minima."""
+    s = sorted(v for values in repeats for v in values)
     n = len(s)
+    best = sorted(min(values) for values in zip(*repeats, strict=True))
     return {
         "p50": s[n // 2] / 1e3,
         "p99": s[min(n - 1, int(0.99 * n))] / 1e3,
         "mean": sum(s) / n / 1e3,
+        "p50_best": best[len(best) // 2] / 1e3,
     }
 
 
@@ -211,23 +217,26 @@ def run_ecu_bench(
         raise ValueError(f"repeats must be >= 1, got {repeats!r}")
     rec = record(scenario_path, overrides)
     overhead = wrapper_overhead_ns()
-    clean: list[int] = []
+    clean: list[list[int]] = []
     cpu_ns = 0
-    glue: list[int] = []
-    parts: list[list[int]] = [[] for _ in PARTS]
-    timed_totals: list[int] = []
+    glue: list[list[int]] = []
+    parts: list[list[list[int]]] = [[] for _ in PARTS]
+    timed_totals: list[list[int]] = []
     for _ in range(repeats):
         wall, cpu = _replay_clean(rec)
-        clean += wall
+        clean.append(wall)
         cpu_ns += cpu
         totals, per_part, calls = _replay_timed(rec)
         per_period_calls = calls / len(rec.periods)
-        timed_totals += totals
+        timed_totals.append(totals)
         for i, values in enumerate(per_part):
-            parts[i] += values
-        for k, total in enumerate(totals):
-            inside = sum(values[k] for values in per_part)
-            glue.append(round(total - inside - overhead * per_period_calls))
+            parts[i].append(values)
+        glue.append(
+            [
+                round(total - sum(values[k] for values in per_part) - overhead * per_period_calls)
+                for k, total in enumerate(totals)
+            ]
+        )
     result: dict[str, Any] = {
         "benchmark": "ecu",
         "scenario": rec.scenario.name,
@@ -240,7 +249,7 @@ def run_ecu_bench(
             "glue": _stats_us(glue),
             "total": _stats_us(clean),
             "total_timed": _stats_us(timed_totals),
-            "plant_step": _stats_us(list(rec.plant_step_ns)),
+            "plant_step": _stats_us([list(rec.plant_step_ns)]),
         },
         "total_cpu_us_mean": cpu_ns / (repeats * len(rec.periods)) / 1e3,
         "plant_cpu_us_mean": rec.plant_cpu_ns / len(rec.periods) / 1e3,
@@ -255,18 +264,21 @@ def format_result(result: dict[str, Any]) -> str:
         f"ecu: {result['scenario']} replayed, {result['periods']} periods x "
         f"{result['repeats']} repeats, {result['edges']} edges; us per period "
         f"(wrapper overhead {result['wrapper_overhead_us']:.2f} us/call, taken out of glue)",
-        f"{'part':<20}{'p50':>9}{'p99':>9}{'mean':>9}",
+        f"{'part':<20}{'p50':>9}{'p99':>9}{'mean':>9}{'best p50':>10}",
     ]
     for name, s in us.items():
-        lines.append(f"{name:<20}{s['p50']:>9.2f}{s['p99']:>9.2f}{s['mean']:>9.2f}")
+        lines.append(
+            f"{name:<20}{s['p50']:>9.2f}{s['p99']:>9.2f}{s['mean']:>9.2f}{s['p50_best']:>10.2f}"
+        )
     lines.append(
         f"thread CPU time, mean per period: Ecu.step {result['total_cpu_us_mean']:.2f} us, "
         f"plant step {result['plant_cpu_us_mean']:.2f} us (not inflated by preemption)"
     )
     b = result["budget_us_p50"]
     lines.append(
-        f"budget p50: Ecu.step <= {b['ecu_total']:.0f} us (now {us['total']['p50']:.1f}), "
-        f"plant step <= {b['plant_step']:.0f} us (now {us['plant_step']['p50']:.1f})"
+        f"budget p50: Ecu.step <= {b['ecu_total']:.0f} us (now {us['total']['p50']:.1f}, best "
+        f"{us['total']['p50_best']:.1f}), plant step <= {b['plant_step']:.0f} us "
+        f"(now {us['plant_step']['p50']:.1f})"
     )
     return "\n".join(lines)
 
