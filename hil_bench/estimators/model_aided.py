@@ -50,7 +50,10 @@ Output: ω̂ = ω and α̂ = ω̇ = g − (γ_b/I)·P_meas at the control instan
 z1 = R α̂ − v̇_x from it (slides part I).
 
 The kernel is plain floats and small arrays compiled with numba (``cache=True``: compiled once
-per machine, loaded from the cache by every later process).
+per machine, loaded from the cache by every later process). The filter calls one kernel per
+edge (:func:`edge_kernel`) and one per control period (:func:`advance_kernel`), each ending in
+the divergence check (:func:`healthy`), with its constants in one vector: per call, numba's
+dispatch is the cost, and it grows with the number of arguments.
 
 References: R. Bélanger, "Estimation of angular velocity and acceleration from shaft encoder
 measurements", IEEE ICRA 1992; T. Helmy, D. Canet, P. R. Bélanger, "Optimal velocity
