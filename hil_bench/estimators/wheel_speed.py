@@ -317,6 +317,8 @@ class WheelSpeedEstimator:
 
     def push_edges(self, edges: Sequence[EncoderEdge]) -> None:
         """The edges of one control period, in capture order."""
+        if not edges:  # most periods at low speed: nothing to do
+            return
         learn = self._speed_hint >= self.params.freeze_speed_radps
         for edge in edges:
             check = self._seq.push(edge)
