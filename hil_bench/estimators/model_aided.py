@@ -83,6 +83,17 @@ MIN_SPEED_MPS = 0.5
 XBS_BOUND = 200.0
 #: |g| beyond this many R·F_z/I (a friction coefficient of 4): diverged
 TYRE_BOUND_MU = 4.0
+#: a restart within this long of the last stop resumes from the XBS the filter had then (the
+#: tyre's operating point cannot move far in that time); later restarts from ``initial_xbs``
+XBS_MEMORY_S = 0.2
+#: at most this many consecutive edges found missing at one edge (a longer gap: the facade's
+#: overdue logic stops the filter anyway)
+MAX_SKIPPED_EDGES = 4
+#: how far the wheel can fall behind the prediction since the last edge: ½ D τ² with
+#: D = this × |tyre term| + ``SHORTFALL_ACCEL`` (the tyre's push on the wheel can at most
+#: vanish, plus as much again for the model's error, plus the unmodelled torques)
+SHORTFALL_TYRE_FACTOR = 2.0
+SHORTFALL_ACCEL = 100.0
 
 
 @dataclass(frozen=True)
@@ -281,6 +292,14 @@ def _angle_row(hvec: np.ndarray, phi_j: float, harmonics: int, parity: float) ->
 
 
 @njit(cache=True)
+def _measured_angle(x: np.ndarray, hvec: np.ndarray) -> float:
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += hvec[i] * x[i]
+    return s
+
+
+@njit(cache=True)
 def edge_step(
     x: np.ndarray,
     p: np.ndarray,
@@ -298,12 +317,21 @@ def edge_step(
     dz: float,
     q: np.ndarray,
     noise_var: float,
-) -> tuple[float, float]:
+    pitch: float,
+    shortfall: float,
+) -> tuple[float, float, int]:
     """Predict ``dt`` s to an edge at nominal angle ``phi_j`` and update; returns the
-    innovation (rad) and its predicted standard deviation.
+    innovation (rad), its predicted standard deviation and the edges found skipped.
 
     ``dt`` < 0 (an edge older than the filter's time, e.g. delivered late): the angle at the
     edge is θ(t) + ω·dt to first order, so the measurement row gets dt in the ω column.
+
+    Skipped edges: if the predicted angle lies beyond φ_j by more than ``shortfall`` (the
+    most a wheel can fall behind the prediction since the last edge, :meth:`ModelAidedFilter.
+    _shortfall`) and more than half a pitch, edge j cannot be merely late: the edges between
+    were never produced (a missing edge keeps the counter consecutive). The edge is given the
+    nearest tooth index consistent with its predicted angle, φ_j + s·pitch (s ≤
+    ``MAX_SKIPPED_EDGES``).
     """
     if dt > 0.0:
         predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, cz, dz, q)
@@ -315,16 +343,22 @@ def edge_step(
     hvec[0] = 1.0
     hvec[1] = lag
     _angle_row(hvec, phi_j, harmonics, parity)
-    predicted = 0.0
-    for i in range(n_x):
-        predicted += hvec[i] * x[i]
-    innovation = phi_j - predicted
+    innovation = phi_j - _measured_angle(x, hvec)
+    skipped = 0
+    if pitch > 0.0 and -innovation > max(shortfall, 0.5 * pitch):
+        skipped = min(MAX_SKIPPED_EDGES, int(math.floor(-innovation / pitch + 0.5)))
+        if skipped > 0:
+            phi_j += skipped * pitch
+            if skipped % 2 == 1:
+                parity = -parity
+            _angle_row(hvec, phi_j, harmonics, parity)
+            innovation = phi_j - _measured_angle(x, hvec)
     var = update(x, p, hvec, innovation, noise_var)
     if x[XBS] > XBS_BOUND:
         x[XBS] = XBS_BOUND
     elif x[XBS] < -XBS_BOUND:
         x[XBS] = -XBS_BOUND
-    return innovation, math.sqrt(var)
+    return innovation, math.sqrt(var), skipped
 
 
 @njit(cache=True)
@@ -346,18 +380,33 @@ def bound_step(
     q: np.ndarray,
     noise_var: float,
     bound_var: float,
+    pitch: float,
+    shortfall: float,
 ) -> bool:
     """Predict ``dt`` s to a control instant; apply "no pulse yet" if the angle passed φ_{j+1}
-    (as a measurement of variance ``bound_var``)."""
+    (as a measurement of variance ``bound_var``).
+
+    An edge overdue by more than ``shortfall`` (the most the wheel can have fallen behind the
+    prediction) and half a pitch was not produced (a missing edge): the bound moves on to the
+    next edge's angle (at most ``MAX_SKIPPED_EDGES`` on) instead of dragging θ, ω and the tyre
+    term back to an edge that will not come (issue 14: the α̂ dive before every edge gap).
+    """
     predict(x, p, dt, u_b, du_b, vx, vx_dot, r, k, cz, dz, q)
     n_x = x.shape[0]
     hvec = np.zeros(n_x)
     hvec[0] = 1.0
     _angle_row(hvec, phi_next, harmonics, parity)
-    seen = 0.0
-    for i in range(n_x):
-        seen += hvec[i] * x[i]
-    bound = phi_next + NO_PULSE_MARGIN * math.sqrt(noise_var)
+    seen = _measured_angle(x, hvec)
+    margin = NO_PULSE_MARGIN * math.sqrt(noise_var)
+    if pitch > 0.0:
+        skip = 0
+        while seen - phi_next > max(shortfall, 0.5 * pitch) + margin and skip < MAX_SKIPPED_EDGES:
+            skip += 1
+            phi_next += pitch
+            parity = -parity
+            _angle_row(hvec, phi_next, harmonics, parity)
+            seen = _measured_angle(x, hvec)
+    bound = phi_next + margin
     if seen <= bound:
         return False
     update(x, p, hvec, bound - seen, bound_var)
@@ -379,9 +428,9 @@ def warm_up() -> None:
         x, p, q = np.zeros(n_x), np.eye(n_x), np.zeros(n_x)
         x[OMEGA] = 10.0
         edge_step(x, p, 1e-3, 0.1, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
-                  750.0, 0.0, 0.0, q, 1e-8)  # fmt: skip
+                  750.0, 0.0, 0.0, q, 1e-8, 0.1, 0.0)  # fmt: skip
         bound_step(x, p, 1e-3, 0.2, 1.0, (n_x - N_MOTION) // 2, 0.0, 0.0, 10.0, 0.0, 0.3,
-                   750.0, 0.0, 0.0, q, 1e-8, 1e-4)  # fmt: skip
+                   750.0, 0.0, 0.0, q, 1e-8, 1e-4, 0.1, 0.0)  # fmt: skip
     _warm = True
 
 
@@ -419,6 +468,7 @@ class ModelAidedFilter:
         self._err = np.zeros(n_x - N_MOTION)  # angle-error estimate kept across restarts
         self._err_var = np.zeros(n_x - N_MOTION)
         self._t_s: float | None = None
+        self._xbs_kept: tuple[float, float, float] | None = None  # (t_s, z2, var) at the stop
         self.last_innovation = 0.0  #: the latest edge's innovation over its predicted σ
         warm_up()
         self.reset()
@@ -429,6 +479,10 @@ class ModelAidedFilter:
         self._err[:] = 0.0
         self._err_var[:] = self.params.initial_angle_error_std_rad**2
         self.stop()
+        self._xbs_kept = None
+        #: edges found missing so far: added to the sequencer's index (the filter's own angle
+        #: lock; kept across stops, so a restart lands on the same tooth)
+        self.skipped = 0
         self._u_prev = self._u_next = 0.0  # (γ_b/I)·P at the previous and the coming instant
         self._t_ctrl: float | None = None  # the previous control instant
         self._period_s = 1.0e-3  # control period, measured between advance() calls
@@ -440,8 +494,10 @@ class ModelAidedFilter:
         if self._t_s is not None and np.isfinite(self._x).all():
             self._err[:] = self._x[N_MOTION:]
             self._err_var[:] = np.diag(self._p)[N_MOTION:]
+            self._xbs_kept = (self._t_s, float(self._x[XBS]), float(self._p[XBS, XBS]))
         self._t_s = None
         self._index = 0
+        self._t_edge = 0.0
 
     @property
     def running(self) -> bool:
@@ -467,36 +523,59 @@ class ModelAidedFilter:
         """(Re)start at the edge of unwrapped ``index`` at ``t_s`` with a fit's ω, α there."""
         p = self.params
         x = self._x
+        index += self.skipped
         x[THETA] = index * self._pitch
         x[OMEGA] = omega_radps
         x[TYRE] = alpha_radps2 + self._brake_term(t_s)[0]
-        x[XBS] = p.initial_xbs
+        xbs, xbs_var = p.initial_xbs, p.initial_xbs_std**2
+        kept = self._xbs_kept
+        if kept is not None and 0.0 <= t_s - kept[0] <= XBS_MEMORY_S:
+            # a short interruption (an edge gap, a missed edge): the tyre is where it was.
+            # Restarting at a pre-peak z2 > 0 past the peak pins the slip mode at λ̇ = 0
+            # (ġ = −(R F_z/I) z2 λ̇ is then strongly stable): α̂ sticks at R ω v̇_x/v_x / R
+            # while the wheel locks (issue 14: faults_encoder_missing_edges)
+            xbs = kept[1]
+            xbs_var = kept[2] + p.xbs_noise**2 * (t_s - kept[0])
+        x[XBS] = xbs
         x[N_MOTION:] = self._err
         self._p[:] = 0.0
-        for i, var in enumerate((self._noise_var, 1.0, 100.0**2, p.initial_xbs_std**2)):
+        for i, var in enumerate((self._noise_var, 1.0, 100.0**2, xbs_var)):
             self._p[i, i] = var
         for i, var in enumerate(self._err_var):
             self._p[N_MOTION + i, N_MOTION + i] = var
         self._t_s = t_s
+        self._t_edge = t_s
         self._index = index
 
     def _parity(self, index: int) -> float:
         return -1.0 if index % 2 else 1.0
 
+    def _shortfall(self, t_s: float) -> float:
+        """The most the wheel's angle can fall behind the prediction between the last edge and
+        ``t_s``: ½ D τ², D = SHORTFALL_TYRE_FACTOR·|g| + SHORTFALL_ACCEL (the brake term is
+        measured; only the tyre's push, g ≥ 0 in braking, can drop unforeseen)."""
+        tau = t_s - self._t_edge
+        decel = SHORTFALL_TYRE_FACTOR * abs(float(self._x[TYRE])) + SHORTFALL_ACCEL
+        return 0.5 * decel * tau * tau
+
     def edge(self, t_s: float, index: int) -> bool:
         """The edge of unwrapped ``index`` captured at ``t_s``; False if the filter diverged."""
         if self._t_s is None:
             return False
+        index += self.skipped
         dt = t_s - self._t_s
         u_b, du_b = self._brake_term(self._t_s)
-        innovation, sigma = edge_step(
+        innovation, sigma, skipped = edge_step(
             self._x, self._p, dt, index * self._pitch, self._parity(index),
             self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
             self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
+            self._pitch, self._shortfall(t_s),
         )  # fmt: skip
         if dt > 0.0:
             self._t_s = t_s
-        self._index = index
+            self._t_edge = t_s
+        self.skipped += skipped
+        self._index = index + skipped
         self.last_innovation = innovation / sigma  # normalised: ~N(0, 1) if Q and σ_φ fit
         if not self._healthy() or abs(innovation) > self._lost:
             self.stop()
@@ -519,7 +598,7 @@ class ModelAidedFilter:
                     self._x, self._p, dt, nxt * self._pitch, self._parity(nxt),
                     self.params.angle_harmonics, u_b, du_b, self._vx, self._vx_dot,
                     self._r, self._k, self._cz, self._dz, self._q, self._noise_var,
-                    self._bound_var,
+                    self._bound_var, self._pitch, self._shortfall(t_s),
                 )  # fmt: skip
                 self._t_s = t_s
             if self._healthy():
