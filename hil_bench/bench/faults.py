@@ -126,6 +126,9 @@ class DegradationTap:
         self.inner.reset()
         self.steps = []
 
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)  # everything else the ECU reads: the inner's
+
     def step(self, t_s: float, *args: Any, **kwargs: Any) -> Diagnosis:
         diagnosis = self.inner.step(t_s, *args, **kwargs)
         d = diagnosis.degraded

@@ -120,6 +120,22 @@ class FivePhaseAbs:
         """P_rel: measured pressure at the start of the last release."""
         return self._release_bar
 
+    def overridden(self, pressure_bar: float) -> None:
+        """The ECU commands its safe pressure instead of this cycle (ABS fallback, issue 14).
+
+        The cycle is parked in the fast re-apply at the pressure the brake is given, with the
+        last good release pressure P_rel kept: when regulation resumes it re-applies towards
+        ρ·P_rel and probes on from there (or releases at once if z1 says the wheel locks),
+        instead of continuing from whatever its own phases made of the untrusted signals
+        meanwhile — typically a release run down to 0 bar, and a re-apply from nothing.
+        """
+        if self.phase == PHASE_INACTIVE:
+            return
+        self.phase = PHASE_REAPPLY
+        self._cmd_bar = clamp(pressure_bar, 0.0, self.params.max_pressure_bar)
+        self._armed = False
+        self._in_phase_s = 0.0
+
     def _next_phase(self, z1: float) -> int:
         p, phase = self.params, self.phase
         if phase == PHASE_INACTIVE:

@@ -135,6 +135,10 @@ class Ecu:
         v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
         drum = self.drum_speed.step(v_mps)
         p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
+        if diagnosis.active_bits & _PRESSURE_SUSPECT:
+            # a flagged sensor never feeds the loop (issue 14): the brake model's pressure
+            # stands in for it in the wheel-speed input, the controller and the fallback
+            p_bar = self.diagnostics.model_pressure_bar
         if p_bar is not None:
             self._pressure_bar = p_bar
         # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
@@ -196,7 +200,12 @@ class Ecu:
         requested = self._fallback.step(
             out.pressure_cmd_bar, self._pressure_bar, inp.braking, degraded.abs_fallback
         )
-        phase = PHASE_FALLBACK if degraded.abs_fallback and inp.braking else out.phase
+        phase = out.phase
+        if degraded.abs_fallback and inp.braking:
+            phase = PHASE_FALLBACK
+            overridden = getattr(self.controller, "overridden", None)
+            if overridden is not None:  # resume from the safe pressure, not from 0 bar
+                overridden(requested)
         cmd_bar = _quantise_command(requested, s.max_pressure_bar)
         self._last_cmd_bar = cmd_bar
         command = BrakeCommand(step=period_end.step, pressure_cmd_bar=cmd_bar)
@@ -226,6 +235,7 @@ class Ecu:
 
 
 _EDGE_GAP = FLAG_BITS.EDGE_GAP
+_PRESSURE_SUSPECT = FLAG_BITS.PRESSURE_IMPLAUSIBLE | FLAG_BITS.PRESSURE_DROPOUT
 #: Ψ of a period in which the observers did not run (held): no excitation.
 _NO_EXCITATION = ((0.0, 0.0), (0.0, 0.0))
 

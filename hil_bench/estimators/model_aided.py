@@ -346,7 +346,7 @@ def edge_step(
     innovation = phi_j - _measured_angle(x, hvec)
     skipped = 0
     if pitch > 0.0 and -innovation > max(shortfall, 0.5 * pitch):
-        skipped = min(MAX_SKIPPED_EDGES, int(math.floor(-innovation / pitch + 0.5)))
+        skipped = min(MAX_SKIPPED_EDGES, math.floor(-innovation / pitch + 0.5))
         if skipped > 0:
             phi_j += skipped * pitch
             if skipped % 2 == 1:

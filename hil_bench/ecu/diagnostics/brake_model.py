@@ -61,3 +61,73 @@ class BrakeModel:
             + 4 * c.pressure_noise_std_bar
         )
         return abs(measured_bar - predicted_bar) > tol
+
+
+_Sample = tuple[float, float, float]  # residual, model pressure, model change per period
+
+
+class ResidualTrend:
+    """A pressure sensor that drifts: the residual to the actuator model changes by more than
+    the model's change can explain (issue 14: a 40 bar/s drift took 100 ms to leave the
+    absolute band of :meth:`BrakeModel.implausible`, and locked the wheel meanwhile).
+
+    Over a window of W periods (``pressure_trend_window_s``) a calibration error of the model
+    (gain, lag) moves the residual r = P_meas − P_model only with the model's own pressure:
+    |Δr| ≤ ε_rel |ΔP_model| + τ_tol |ΔṖ_model| (a relative gain error, a lag error times the
+    change of the rate), plus the sample timing (± one period of change at each end) and the
+    sensor's noise (4√2 σ + 2 LSB). Beyond that plus ``pressure_trend_bar`` the sensor moved
+    on its own: a drift of rate d is flagged once d·W exceeds the allowance, i.e. within W
+    of leaving the noise band wherever the model's pressure moves slowly (holds, slow apply),
+    and in the next such phase otherwise.
+
+    Once flagged the residual before the window is kept as the reference, and the flag holds
+    for as long as the residual stays away from it by more than the same allowance (the cause
+    lasts), rather than only while it keeps changing.
+    """
+
+    def __init__(self, cfg: DiagnosticsConfig, period_s: float, lsb_bar: float) -> None:
+        self.cfg = cfg
+        self.window = max(2, round(cfg.pressure_trend_window_s / period_s))
+        self._rate_tol = cfg.pressure_lag_tolerance_s / period_s  # τ_tol per period of Δ(ΔP)
+        self._noise = 4 * math.sqrt(2.0) * cfg.pressure_noise_std_bar + 2 * lsb_bar
+        self.reset()
+
+    def reset(self) -> None:
+        #: (residual, model pressure, model change per period) of the last W + 1 periods
+        self._hist: deque[tuple[float, float, float]] = deque(maxlen=self.window + 1)
+        self._ref: tuple[float, float, float] | None = None  # latched reference
+
+    def _allowance(self, now: _Sample, then: _Sample) -> float:
+        c = self.cfg
+        return (
+            c.pressure_trend_bar
+            + c.pressure_residual_rel * abs(now[1] - then[1])
+            + self._rate_tol * abs(now[2] - then[2])
+            + 1.5 * (abs(now[2]) + abs(then[2]))
+            + self._noise
+        )
+
+    def step(self, residual_bar: float, model_bar: float, change_bar: float) -> bool:
+        """Push this period's residual, model pressure and model change; True: drifting."""
+        now = (residual_bar, model_bar, change_bar)
+        hist = self._hist
+        hist.append(now)
+        ref = self._ref
+        if ref is not None:
+            if abs(residual_bar - ref[0]) > self._allowance(now, ref):
+                return True
+            self._ref = None  # back within the allowance of where it was: the cause ended
+            hist.clear()
+            hist.append(now)
+            return False
+        if len(hist) <= self.window:
+            return False
+        then = hist[0]
+        if abs(residual_bar - then[0]) > self._allowance(now, then):
+            self._ref = then
+            return True
+        return False
+
+    def forget(self) -> None:
+        """The model was re-synchronised to the measurement: earlier residuals mean nothing."""
+        self.reset()

@@ -51,6 +51,10 @@ class DiagnosticsConfig:
     noise_window: int = 16  #: samples of the robust noise estimate
     pressure_residual_bar: float = 2.0  #: allowed |measured − actuator model|, absolute ...
     pressure_residual_rel: float = 0.05  #: ... plus relative
+    #: residual trend (drift): window, what it may move on its own, the lag error allowed
+    pressure_trend_window_s: float = 0.02
+    pressure_trend_bar: float = 0.3
+    pressure_lag_tolerance_s: float = 0.003
     free_rolling_pressure_bar: float = 0.5  #: below: the brake torque is negligible
     free_rolling_mu: float = 0.02  #: tyre force bound that keeps the tyre linear on ice
     free_rolling_settle_s: float = 0.1
@@ -69,7 +73,8 @@ class DiagnosticsConfig:
             "max_pressure_bar", "max_pressure_rate_bar_per_s", "brake_time_constant_s", "mu_max",
             "xbs_min", "xbs_max", "max_drum_accel_mps2", "max_drum_speed_mps",
             "wheel_accel_margin_radps2", "edge_angle_error_max_rad", "pressure_noise_max_bar",
-            "drum_speed_noise_max_mps", "stale_after_s", "delay_limit_periods", "hold_s",
+            "drum_speed_noise_max_mps", "pressure_trend_window_s", "pressure_trend_bar",
+            "stale_after_s", "delay_limit_periods", "hold_s",
         )  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:

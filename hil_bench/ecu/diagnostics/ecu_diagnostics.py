@@ -11,7 +11,7 @@ import math
 from collections.abc import Mapping
 
 from hil_bench.clock import TIMER_MODULUS
-from hil_bench.ecu.diagnostics.brake_model import BrakeModel
+from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
 from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
@@ -57,6 +57,7 @@ class EcuDiagnostics:
         self.encoder = EncoderMonitor(teeth, timer_tick_s, control_period_s, cfg)
         self.dyn = WheelBounds(cfg)
         self.brake = BrakeModel(cfg, control_period_s)
+        self.pressure_trend = ResidualTrend(cfg, control_period_s, PRESSURE_RESOLUTION_BAR)
         self.pressure = SampleMonitor(
             PRESSURE_RESOLUTION_BAR, cfg.pressure_noise_std_bar, cfg.pressure_noise_max_bar,
             0.0, cfg.max_pressure_bar, cfg.max_pressure_rate_bar_per_s, control_period_s,
@@ -84,8 +85,8 @@ class EcuDiagnostics:
 
     def reset(self) -> None:
         for part in (
-            self.encoder, self.brake, self.pressure, self.drum, self.pressure_timing,
-            self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
+            self.encoder, self.brake, self.pressure_trend, self.pressure, self.drum,
+            self.pressure_timing, self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
         ):  # fmt: skip
             part.reset()
         self._t_prev: float | None = None
@@ -148,6 +149,12 @@ class EcuDiagnostics:
         anomaly, encoder.anomaly = encoder.anomaly or bool(flags & F.CLOCK_JUMP), False
         return self.policy.step(t_s, flags, anomaly)
 
+    @property
+    def model_pressure_bar(self) -> float | None:
+        """The nominal brake actuator's pressure for the period just diagnosed (None before
+        it has a state): what the ECU uses in place of a flagged pressure sensor."""
+        return self.brake.p
+
     # -- inputs ----------------------------------------------------------------------------
 
     def _pressure(
@@ -172,11 +179,14 @@ class EcuDiagnostics:
             return None, flags | F.PRESSURE_IMPLAUSIBLE
         if (predicted is None and cmd_bar is not None) or watchdog:
             self.brake.sync(value)  # start, or the plant holds its own safe pressure
+            self.pressure_trend.forget()
             predicted = None
         residual = value
         if predicted is not None:
             residual = value - predicted
             if self.brake.implausible(value, predicted):
+                flags |= F.PRESSURE_IMPLAUSIBLE
+            if self.pressure_trend.step(residual, predicted, self.brake.change):
                 flags |= F.PRESSURE_IMPLAUSIBLE
         if self.pressure.check(t_s, value, residual):
             flags |= F.PRESSURE_IMPLAUSIBLE
