@@ -42,6 +42,11 @@ class DiagnosticsConfig:
     edge_angle_error_max_rad: float = 2.5e-4  #: per edge: pitch + pulse-width (5σ of 5e-5)
     harmonic_error_max_rad: float = 3.0e-3  #: amplitude of the smooth error (1.5 mrad ecc.)
     harmonic_order_max: int = 2  #: eccentricity 1/rev, tilt 2/rev
+    #: edge-time noise statistic (EDGE_JITTER): judged above this speed, over this many
+    #: fourth differences, beyond this factor of a healthy encoder's level
+    jitter_min_speed_radps: float = 30.0
+    jitter_window: int = 8
+    jitter_factor: float = 3.0
     dropout_edges: int = 3  #: edges that must be missing before ENCODER_DROPOUT
     # sensors: nominal noise (standard deviation) and what is tolerated
     pressure_noise_std_bar: float = 0.0

@@ -14,6 +14,14 @@ Per edge, on the interval τ between consecutive edges and the count step n:
 - the third difference of edge times Δ³t = T'''(θ) Δθ³ + errors, with
   |T'''| ≤ 3A²/ω⁵ + J/ω⁴ (T(θ) the inverse trajectory, J the jerk bound) and errors
   ≤ 8 e_edge/ω + 4 ticks ⇒ EDGE_JITTER beyond;
+- the RMS of the fourth difference of edge times (edges of one kind, ``jitter_window`` of
+  them, above ``jitter_min_speed_radps``) against a healthy encoder's level
+  √70 σ_t, σ_t² = (σ_φ/ω)² + tick²/12 (σ_φ = ``edge_angle_error_max_rad``/5, the tolerance's
+  1σ; floor quantisation uniform over a tick) ⇒ EDGE_JITTER beyond ``jitter_factor`` × it.
+  This is the statistic that separates jitter from braking: the edge times' dynamics T(θ)
+  are smooth, so Δ⁴t = T⁗(θ) Δθ⁴ is small at speed, while white timing noise of σ enters
+  with the weights (1, −4, 6, −4, 1), √70 σ (issue 14: the worst-case Δ³ bound below is
+  20× looser than a 20 µs jitter under braking);
 - no edge although the wheel, decelerating at most D from its last speed, must have turned
   ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT;
 - the raw step rules (reordered, duplicate, backwards, no step) are the edge sequencer's
@@ -119,6 +127,11 @@ class EncoderMonitor:
         )
         self._spacing: dict[int, float] = {}  # spacing_error(n), memoised: n takes few values
         self._three_spacings_lo = 3 * self.dtheta * (1 - self.spacing_error(3))  # 3Δθ(1 − δ₃)
+        # jitter statistic: edges of one kind (both edges: every other one, so the duty-cycle
+        # pattern (−1)^j does not enter), healthy per-edge angle error σ_φ
+        self._stride = cfg.edges_per_tooth
+        self._sigma_phi = cfg.edge_angle_error_max_rad / 5.0
+        self._jitter_limit2 = 70.0 * cfg.jitter_factor**2  # (factor·√70)²
         self.reset()
 
     def reset(self) -> None:
@@ -132,6 +145,12 @@ class EncoderMonitor:
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
         self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
         self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
+        self._forget_jitter()
+
+    def _forget_jitter(self) -> None:
+        self._d4_ticks: deque[int] = deque(maxlen=4 * self._stride + 1)  # consecutive edges
+        self._d4_sq: deque[float] = deque()  # (Δ⁴t / σ_t)² of the window
+        self._d4_sum = 0.0
 
     # -- error bounds ----------------------------------------------------------------------
 
@@ -215,6 +234,7 @@ class EncoderMonitor:
     def _forget(self) -> None:
         """An anomaly: the speed windows and the third differences start over."""
         self.unit.clear()
+        self._forget_jitter()
         self.window.clear()
         self.rev.clear()
         self._summaries_valid = False
@@ -229,9 +249,42 @@ class EncoderMonitor:
         self._summaries_valid = False
         if dc > 1:
             self.unit = [new.b]
+            self._forget_jitter()
             return F.EDGE_GAP  # edges not received (the count is right)
         self.unit = [*self.unit[-3:], new.b] if self.unit else [new.a, new.b]
-        return self._jitter(dyn)
+        return self._jitter(dyn) | self._timing_noise(new)
+
+    def _timing_noise(self, new: Interval) -> int:
+        """The fourth-difference statistic of the module docstring (EDGE_JITTER)."""
+        ticks = self._d4_ticks
+        if not ticks:
+            ticks.append(new.a)
+        ticks.append(new.b)
+        if len(ticks) < 4 * self._stride + 1:
+            return F.NONE
+        s, t0 = self._stride, ticks[0]
+        t = [signed_diff(ticks[i * s], t0, TIMER_BITS) for i in range(5)]
+        tick = self.tick_s
+        span = t[4] * tick
+        if span <= 0:
+            return F.NONE
+        w = 4 * s * self.dtheta / span
+        if w < self.cfg.jitter_min_speed_radps:
+            self._d4_sq.clear()
+            self._d4_sum = 0.0
+            return F.NONE
+        d4 = (t[4] - 4 * t[3] + 6 * t[2] - 4 * t[1]) * tick  # t[0] = 0
+        sigma2 = (self._sigma_phi / w) ** 2 + tick * tick / 12.0
+        z = d4 * d4 / sigma2
+        window = self._d4_sq
+        window.append(z)
+        self._d4_sum += z
+        if len(window) > self.cfg.jitter_window:
+            self._d4_sum -= window.popleft()
+        if len(window) < self.cfg.jitter_window:
+            return F.NONE
+        # mean of (Δ⁴t)² beyond (factor·√70 σ_t)²: timing noise no healthy encoder has
+        return F.EDGE_JITTER if self._d4_sum > self._jitter_limit2 * len(window) else F.NONE
 
     def _jitter(self, dyn: WheelBounds) -> int:
         if len(self.unit) < 4:
