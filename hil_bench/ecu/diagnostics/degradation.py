@@ -23,7 +23,7 @@ _EPS_S = 1e-9  # time comparisons: plant times are sums of float periods
 
 #: the ABS cannot regulate without a trustworthy wheel motion, drum speed and loop timing
 FALLBACK = (
-    F.ENCODER_DROPOUT | F.STALE_INPUT | F.CLOCK_JUMP | F.DRUM_SPEED_DROPOUT
+    F.ENCODER_DROPOUT | F.EDGE_JITTER | F.STALE_INPUT | F.CLOCK_JUMP | F.DRUM_SPEED_DROPOUT
     | F.DRUM_SPEED_IMPLAUSIBLE | F.LINK_DELAY
 )  # fmt: skip
 #: inputs of the XBS observers besides the encoder: u = Ṗ_b, v_x, v̇_x, and their timing
