@@ -210,8 +210,9 @@ def test_standstill_then_motion_restarts_from_the_fit() -> None:
     assert last is not None and last.valid and abs(last.omega_radps - omega) < 0.05
 
 
-def _missed_edge_run(missing: bool) -> tuple[np.ndarray, np.ndarray, WheelSpeedEstimator]:
-    omega = 32.0 / R
+def _missed_edge_run(
+    missing: bool, omega: float = 32.0 / R
+) -> tuple[np.ndarray, np.ndarray, WheelSpeedEstimator]:
     motion = synth.polynomial_motion(omega)
     edges = synth.edge_times(motion, 2.0, 60, synth.eccentric_error(1.5e-3, 0.3, 5e-5))
     enc = synth.to_encoder_edges(edges)
@@ -239,6 +240,27 @@ def test_missed_edges_relock_and_the_filter_stays_on_its_angle() -> None:
     after = t > 1.5
     assert rms(err[after]) < 1.5 * rms(clean[after]) + 0.2
     assert np.isfinite(err).all()
+
+
+def test_missed_edges_below_the_sequencers_check_speed_are_found_by_the_filter() -> None:
+    """At 20 rad/s the edge sequencer trusts the counter (its ratio test starts at 25 rad/s),
+    so a missing edge reaches the filter as the next index: the filter finds that its
+    predicted angle lies a whole pitch beyond that edge — more than the wheel can fall behind
+    in one pitch time (½ D τ², D ≈ 2|g| + 100 rad/s² ≈ 100 here, τ ≈ 5 ms: 1.3 mrad against a
+    pitch of 105 mrad) — assigns it the next tooth, and keeps running on its angle (issue 14;
+    before, each such edge was an innovation beyond 0.45 pitch: the filter was lost and
+    restarted). The no-pulse bound moves on as well, so α̂ does not dive in the gap."""
+    omega = 20.0
+    t, clean, _ = _missed_edge_run(False, omega)
+    t, err, est = _missed_edge_run(True, omega)
+    model = est._model
+    assert model is not None and model.running
+    n_missing = 4  # 1.0 … 1.2 s at 20 rad/s: 0.64 revolutions per 0.2 s ⇒ tooth 17 comes ≤ once
+    assert 1 <= model.skipped <= n_missing and est.lock_losses == 0
+    after = t > 1.5
+    assert rms(err[after]) < 1.5 * rms(clean[after]) + 0.2
+    gap = (t >= 1.0) & (t < 1.3)
+    assert np.abs(err[gap]).max() < 20.0, np.abs(err[gap]).max()  # no dive towards −ω/τ
 
 
 def test_both_edges_with_a_duty_cycle_error_and_tilt() -> None:

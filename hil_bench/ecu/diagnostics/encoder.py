@@ -19,7 +19,9 @@ Per edge, on the interval τ between consecutive edges and the count step n:
   √70 σ_t, σ_t² = (σ_φ/ω)² + tick²/12 (σ_φ = ``edge_angle_error_max_rad``/5, the tolerance's
   1σ; floor quantisation uniform over a tick) ⇒ EDGE_JITTER beyond ``jitter_factor`` × it.
   This is the statistic that separates jitter from braking: the edge times' dynamics T(θ)
-  are smooth, so Δ⁴t = T⁗(θ) Δθ⁴ is small at speed, while white timing noise of σ enters
+  are smooth, so Δ⁴t = T⁗(θ) Δθ⁴ is small at speed (what a constant deceleration leaves,
+  15|α|³Δθ⁴/ω⁷ with α measured over the window, is allowed twice over), while white timing
+  noise of σ enters
   with the weights (1, −4, 6, −4, 1), √70 σ (issue 14: the worst-case Δ³ bound below is
   20× looser than a 20 µs jitter under braking);
 - no edge although the wheel, decelerating at most D from its last speed, must have turned
@@ -274,8 +276,16 @@ class EncoderMonitor:
             self._d4_sum = 0.0
             return F.NONE
         d4 = (t[4] - 4 * t[3] + 6 * t[2] - 4 * t[1]) * tick  # t[0] = 0
+        # kinematics: at constant α, t = T(θ) has T⁗ = −15 α³/ω⁷; α from the window's first
+        # and last two spacings (jitter averages out of them), allowed twice over
+        w_a = 2 * s * self.dtheta / ((t[2] - t[0]) * tick)
+        w_b = 2 * s * self.dtheta / ((t[4] - t[2]) * tick)
+        alpha = (w_b - w_a) / (0.5 * span)
+        step = s * self.dtheta
+        kinematic = 30.0 * abs(alpha) ** 3 * step**4 / w**7
+        excess = max(0.0, abs(d4) - kinematic)
         sigma2 = (self._sigma_phi / w) ** 2 + tick * tick / 12.0
-        z = d4 * d4 / sigma2
+        z = excess * excess / sigma2
         window = self._d4_sq
         window.append(z)
         self._d4_sum += z
