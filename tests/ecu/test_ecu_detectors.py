@@ -143,8 +143,8 @@ def test_a_mismatched_actuator_gain_does_not_alarm_but_drift_on_it_does() -> Non
 
 
 def test_the_flag_ends_when_the_residual_returns() -> None:
-    """Drift for 0.1 s, then the sensor is right again: flagged, then clear within a period
-    of the return (the residual is back at the reference it left)."""
-    flags = _trend_run(lambda k, p: 0.04 * (k - 30) if 30 <= k < 130 else 0.0, lambda k: 50.0, 200)
-    assert flags[60] and flags[129]
-    assert not any(flags[131:])
+    """Drift for 0.1 s, then the sensor is right again: flagged throughout, then clear once
+    the residual has sat still for a whole window (20 periods) after the jump back."""
+    flags = _trend_run(lambda k, p: 0.04 * (k - 30) if 30 <= k < 130 else 0.0, lambda k: 50.0, 250)
+    assert all(flags[39:130])
+    assert not any(flags[130 + 2 * 20 + 1 :])

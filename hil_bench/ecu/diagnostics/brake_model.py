@@ -81,8 +81,8 @@ class ResidualTrend:
     and in the next such phase otherwise.
 
     Once flagged the residual before the window is kept as the reference, and the flag holds
-    for as long as the residual stays away from it by more than the same allowance (the cause
-    lasts), rather than only while it keeps changing.
+    while the residual keeps moving or stays away from it by more than the same allowance —
+    until it has sat still for a whole window (the cause lasts: a drift keeps moving it).
     """
 
     def __init__(self, cfg: DiagnosticsConfig, period_s: float, lsb_bar: float) -> None:
@@ -95,7 +95,8 @@ class ResidualTrend:
     def reset(self) -> None:
         #: (residual, model pressure, model change per period) of the last W + 1 periods
         self._hist: deque[tuple[float, float, float]] = deque(maxlen=self.window + 1)
-        self._ref: tuple[float, float, float] | None = None  # latched reference
+        self._ref: _Sample | None = None  # latched reference
+        self._steady = 0  # periods the latched residual has not moved
 
     def _allowance(self, now: _Sample, then: _Sample) -> float:
         c = self.cfg
@@ -112,20 +113,22 @@ class ResidualTrend:
         now = (residual_bar, model_bar, change_bar)
         hist = self._hist
         hist.append(now)
-        ref = self._ref
-        if ref is not None:
-            if abs(residual_bar - ref[0]) > self._allowance(now, ref):
-                return True
-            self._ref = None  # back within the allowance of where it was: the cause ended
-            hist.clear()
-            hist.append(now)
-            return False
-        if len(hist) <= self.window:
-            return False
-        then = hist[0]
-        if abs(residual_bar - then[0]) > self._allowance(now, then):
-            self._ref = then
+        moving = len(hist) > self.window and (
+            abs(residual_bar - hist[0][0]) > self._allowance(now, hist[0])
+        )
+        if self._ref is None:
+            if moving:
+                self._ref, self._steady = hist[0], 0
+            return moving
+        # latched: held while the residual keeps moving or stays away from where it was; a
+        # residual that has sat still for a whole window releases it (a level left behind is
+        # the absolute band's to judge, :meth:`BrakeModel.implausible`; a noise burst must
+        # not hold the flag on its last sample)
+        self._steady = 0 if moving else self._steady + 1
+        away = abs(residual_bar - self._ref[0]) > self._allowance(now, self._ref)
+        if (moving or away) and self._steady < self.window:
             return True
+        self._ref = None
         return False
 
     def forget(self) -> None:
