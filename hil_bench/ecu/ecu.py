@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil_bench.clock import TickUnwrapper
-from hil_bench.control.base import ControlInput, Controller
+from hil_bench.control.base import ControlInput, Controller, ControlOutput
 from hil_bench.ecu.diagnostics import EcuDiagnostics
 from hil_bench.estimators.augmented_state import AugmentedStateObserver
 from hil_bench.estimators.drum_speed import DrumSpeedFilter
@@ -196,16 +196,18 @@ class Ecu:
                 slip=truth.slip if truth is not None else None,
                 braking=braking,
             )
-        out = self.controller.step(inp, dt)
+        # in the fallback a controller that can be parked is not stepped on the untrusted
+        # signals (they would overwrite its last good release pressure): it is parked at the
+        # safe pressure and resumes from there, not from 0 bar (issue 14)
+        fallback = degraded.abs_fallback and inp.braking
+        overridden = getattr(self.controller, "overridden", None) if fallback else None
+        out = _PARKED if overridden is not None else self.controller.step(inp, dt)
         requested = self._fallback.step(
             out.pressure_cmd_bar, self._pressure_bar, inp.braking, degraded.abs_fallback
         )
-        phase = out.phase
-        if degraded.abs_fallback and inp.braking:
-            phase = PHASE_FALLBACK
-            overridden = getattr(self.controller, "overridden", None)
-            if overridden is not None:  # resume from the safe pressure, not from 0 bar
-                overridden(requested)
+        phase = PHASE_FALLBACK if fallback else out.phase
+        if overridden is not None:
+            overridden(requested)
         cmd_bar = _quantise_command(requested, s.max_pressure_bar)
         self._last_cmd_bar = cmd_bar
         command = BrakeCommand(step=period_end.step, pressure_cmd_bar=cmd_bar)
@@ -241,6 +243,7 @@ _NO_EXCITATION = ((0.0, 0.0), (0.0, 0.0))
 
 #: abs_phase while the ECU overrides the controller with its safe pressure.
 PHASE_FALLBACK = 9
+_PARKED = ControlOutput(0.0, PHASE_FALLBACK)  # a parked controller's (ignored) output
 
 
 class SafePressure:

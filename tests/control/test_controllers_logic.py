@@ -245,3 +245,23 @@ def test_pressure_profile_interpolates() -> None:
     ):
         with pytest.raises(ValueError, match=message):
             PressureProfileParams(profile_bar=points)
+
+
+def test_five_phase_resumes_from_the_safe_pressure_after_a_fallback() -> None:
+    """While the ECU overrides the cycle (ABS fallback) it does not step it on the untrusted
+    signals (they would run its command down and overwrite P_rel): ``overridden`` parks it in
+    the re-apply at the safe pressure with the last good P_rel kept, so regulation resumes
+    there (issue 14: it restarted from 0 bar)."""
+    c = FivePhaseAbs(FP)
+    c.step(inp(), DT)
+    c.step(inp(z1_mps2=-25.0, pressure_bar=50.0), DT)  # release from 50 bar: P_rel = 50
+    for _ in range(200):  # the fallback: the ECU parks the cycle instead of stepping it
+        c.overridden(40.0)  # the ECU holds 0.8 × 50 bar
+    assert c.release_pressure_bar == 50.0
+    out = c.step(inp(z1_mps2=0.0, pressure_bar=40.0), DT)  # fallback over, signals sane
+    assert (out.phase, out.pressure_cmd_bar) == (4, pytest.approx(40.0 + 0.3))  # re-apply at r4
+    out = c.step(inp(z1_mps2=-25.0, pressure_bar=40.3), DT)  # a locking wheel: release at once
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(40.3 - 0.4))
+    idle = FivePhaseAbs(FP)
+    idle.overridden(40.0)  # not regulating (inactive): nothing to park
+    assert idle.step(inp(braking=False), DT).phase == 0
