@@ -256,11 +256,14 @@ def test_five_phase_resumes_from_the_safe_pressure_after_a_fallback() -> None:
     c.step(inp(), DT)
     c.step(inp(z1_mps2=-25.0, pressure_bar=50.0), DT)  # release from 50 bar: P_rel = 50
     for _ in range(200):  # the fallback: the ECU parks the cycle instead of stepping it
-        c.overridden(40.0)  # the ECU holds 0.8 × 50 bar
+        c.overridden(35.0)  # the ECU's safe pressure, below ρ·P_rel = 40 bar
     assert c.release_pressure_bar == 50.0
-    out = c.step(inp(z1_mps2=0.0, pressure_bar=40.0), DT)  # fallback over, signals sane
-    assert (out.phase, out.pressure_cmd_bar) == (4, pytest.approx(40.0 + 0.3))  # re-apply at r4
-    out = c.step(inp(z1_mps2=-25.0, pressure_bar=40.3), DT)  # a locking wheel: release at once
+    out = c.step(inp(z1_mps2=0.0, pressure_bar=35.0), DT)  # fallback over, signals sane
+    assert (out.phase, out.pressure_cmd_bar) == (4, pytest.approx(35.0 + 0.3))  # re-apply at r4
+    for _ in range(17):  # the check precedes the ramp: 35.3 + 16 × 0.3 ≥ 40 = ρ·P_rel at the 17th
+        out = c.step(inp(z1_mps2=0.0, pressure_bar=38.0), DT)
+    assert out.phase == 5
+    out = c.step(inp(z1_mps2=-25.0, pressure_bar=40.3), DT)  # a locking wheel: release
     assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(40.3 - 0.4))
     idle = FivePhaseAbs(FP)
     idle.overridden(40.0)  # not regulating (inactive): nothing to park
