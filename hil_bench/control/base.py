@@ -32,6 +32,9 @@ class ControlInput(NamedTuple):
     xbs: float | None  #: XBS estimate (or truth); None when no observer runs
     slip: float | None  #: true slip λ (< 0 braking), only for slip_truth; None otherwise
     braking: bool  #: the driver brakes (scenario braking window)
+    #: the slip the ECU computes from its own ω̂ and v_x, (R ω̂ − v_x)/v_x (truth in the
+    #: ``signals: true`` mode); None when it has none
+    slip_est: float | None = None
 
 
 class ControlOutput(NamedTuple):

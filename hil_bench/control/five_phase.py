@@ -12,6 +12,8 @@ slip grows, since λ̇ ≈ z1/v_x)::
                                                      or after max_hold_s if fully released
     phase 4  apply (fast re-apply)        rate +r4   → 5 when P ≥ ρ·P_rel;  → 2 when z1 ≤ −ε⁻
     phase 5  slow apply (probe the peak)  rate +r5   → 2 when z1 ≤ −ε⁻
+    (phases 1, 4, 5 also → 2 when the ECU's slip estimate is below −slip_guard, and the
+    release then runs DUMP_FACTOR × faster while it stays there)
     phase 0  inactive (not braking, or v_x below the stop speed): 0 bar
 
 The cycle after the first application is 2 → 3 → 4 → 5 → 2. P_rel is the measured pressure
@@ -58,6 +60,10 @@ PHASE_SLOW_APPLY = 5
 #: An armed hold (the wheel re-accelerated) ends after this many max_hold_s even if z1 never
 #: falls back below ε⁺ — with a biased z1 estimate it may not, and the brake would stay held.
 ARMED_HOLD_FACTOR = 4.0
+#: a release while the slip is beyond −slip_guard runs this many times faster (a dump): near
+#: the stop speed the wheel locks within ≈ 30 ms, before a 500 bar/s release, delayed 3 ms and
+#: lagged 10 ms by the actuator, has taken the brake torque off (issue 14)
+DUMP_FACTOR = 4.0
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,9 @@ class FivePhaseParams:
     slow_apply_rate_bar_per_s: float = 50.0  #: r5, phase 5
     reapply_fraction: float = 0.85  #: ρ: phase 4 ends at ρ·P_rel
     max_hold_s: float = 0.06  #: phase 3 ends after this long even without re-acceleration
+    #: release also when the ECU's slip estimate is below −this: deep in the unstable branch
+    #: near the stop speed, where a z1 threshold (λ̇ ≈ z1/v_x) reacts too late
+    slip_guard: float = 0.5
     max_pressure_bar: float = 150.0
     stop_speed_mps: float = 3.0
 
@@ -88,6 +97,8 @@ class FivePhaseParams:
             max_pressure_bar=self.max_pressure_bar,
             stop_speed_mps=self.stop_speed_mps,
         )
+        if not 0 < self.slip_guard <= 1:
+            raise ValueError(f"five_phase.slip_guard must be in (0, 1], got {self.slip_guard}")
         if not 0 < self.reapply_fraction <= 1:
             raise ValueError(
                 f"five_phase.reapply_fraction must be in (0, 1], got {self.reapply_fraction}"
@@ -136,13 +147,16 @@ class FivePhaseAbs:
         self._armed = False
         self._in_phase_s = 0.0
 
-    def _next_phase(self, z1: float) -> int:
+    def _next_phase(self, z1: float, slip: float | None = None) -> int:
         p, phase = self.params, self.phase
         if phase == PHASE_INACTIVE:
             return PHASE_APPLY
+        applying = phase in (PHASE_APPLY, PHASE_REAPPLY, PHASE_SLOW_APPLY)
+        if applying and slip is not None and slip < -p.slip_guard:
+            return PHASE_RELEASE  # the wheel is locking whatever z1 says (issue 14)
         if not math.isfinite(z1):  # no wheel acceleration this period: stay in the phase
             return phase
-        if phase in (PHASE_APPLY, PHASE_REAPPLY, PHASE_SLOW_APPLY) and z1 <= -p.eps_minus_mps2:
+        if applying and z1 <= -p.eps_minus_mps2:
             return PHASE_RELEASE
         if phase == PHASE_RELEASE and (z1 >= p.eps_plus_mps2 or self._cmd_bar <= 0.0):
             return PHASE_HOLD
@@ -163,7 +177,7 @@ class FivePhaseAbs:
         if not is_active(inp, p.stop_speed_mps):
             self.reset()
             return ControlOutput(0.0, PHASE_INACTIVE)
-        new = self._next_phase(inp.z1_mps2)
+        new = self._next_phase(inp.z1_mps2, inp.slip_est)
         if new != self.phase:
             if new == PHASE_RELEASE:
                 self._release_bar = inp.pressure_bar
@@ -175,5 +189,8 @@ class FivePhaseAbs:
             self.phase = new
             self._in_phase_s = 0.0
         self._in_phase_s += dt_s
-        self._cmd_bar = clamp(self._cmd_bar + self._rates[new] * dt_s, 0.0, p.max_pressure_bar)
+        rate = self._rates[new]
+        if new == PHASE_RELEASE and inp.slip_est is not None and inp.slip_est < -p.slip_guard:
+            rate *= DUMP_FACTOR  # locking: dump, the constant-rate release is too slow here
+        self._cmd_bar = clamp(self._cmd_bar + rate * dt_s, 0.0, p.max_pressure_bar)
         return ControlOutput(self._cmd_bar, new)

@@ -182,6 +182,7 @@ class Ecu:
                 xbs=truth.xbs,
                 slip=truth.slip,
                 braking=t_s >= s.braking_start_s and truth.vx_mps >= s.stop_speed_mps,
+                slip_est=truth.slip,
             )
         else:
             inp = ControlInput(
@@ -195,6 +196,7 @@ class Ecu:
                 xbs=sa.xbs_hat,
                 slip=truth.slip if truth is not None else None,
                 braking=braking,
+                slip_est=slip,
             )
         # in the fallback a controller that can be parked is not stepped on the untrusted
         # signals (they would overwrite its last good release pressure): it is parked at the

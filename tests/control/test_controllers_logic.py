@@ -268,3 +268,21 @@ def test_five_phase_resumes_from_the_safe_pressure_after_a_fallback() -> None:
     idle = FivePhaseAbs(FP)
     idle.overridden(40.0)  # not regulating (inactive): nothing to park
     assert idle.step(inp(braking=False), DT).phase == 0
+
+
+def test_five_phase_slip_guard_releases_and_dumps_a_locking_wheel() -> None:
+    """Near the stop speed z1 reacts late (λ̇ ≈ z1/v_x): a slip estimate below −slip_guard
+    starts the release whatever z1 says, and the release runs DUMP_FACTOR × faster while the
+    slip stays there (issue 14: locks at 3–4 m/s under single faults)."""
+    from hil_bench.control.five_phase import DUMP_FACTOR
+
+    c = FivePhaseAbs(FP)
+    c.step(inp(), DT)
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=50.0, slip_est=-0.4), DT)  # inside the guard
+    assert out.phase == 1
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=50.0, slip_est=-0.6), DT)
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(50.0 - DUMP_FACTOR * 0.4))
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=49.0, slip_est=-0.3), DT)  # recovering
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(50.0 - DUMP_FACTOR * 0.4 - 0.4))
+    with pytest.raises(ValueError, match="slip_guard"):
+        FivePhaseParams(slip_guard=0.0)
