@@ -1,9 +1,13 @@
-"""The fault table of issue 6: one ABS stop per fault kind, against the same stop without faults.
+"""The fault table of issues 6 and 14: one ABS stop per fault kind and road, against the same
+stop without faults.
 
-The default stop (``scenarios/abs_dry_asphalt.yaml``: five-phase ABS on the ECU's estimates,
-25 m/s on dry asphalt, one process) runs once without faults, then once per fault kind of
-DESIGN §7 with one representative parameter set (:data:`FAULTS`), every window starting at
-1.0 s, mid-stop. ``process_restart`` needs processes: the soak (``hil-bench soak``) covers it.
+Each road's shipped stop (:data:`ROADS`: ``scenarios/abs_<road>.yaml``, five-phase ABS on the
+ECU's estimates, one process, fast mode) runs once without faults, then once per fault kind
+of DESIGN §7 with one representative parameter set (:data:`FAULTS`), every window starting
+at 1.0 s, mid-stop. The roads are the shipped ones and a μ-jump (dry to wet at 1.2 s, inside
+the fault windows). ``process_restart`` needs processes: the soak (``hil-bench soak``) covers
+it. A kind the ECU cannot detect from what it receives is listed with the reason
+(:data:`NOT_OBSERVABLE`); a kind not detected without such a reason is a detection gap.
 
 Per fault: detected or not and the time to detect (``summary.json.faults``: detected_s −
 start_s), the first injected symptom for encoder faults (the first edge that differs from the
@@ -27,7 +31,10 @@ output that truth.csv leaves out.
     hil-bench bench faults                     # prints the table and the goals
     python -m hil_bench.bench.faults --out DIR # also keeps every run folder in DIR
 
-References: issue 6 (evidence and goals); DESIGN §7; docs/faults.md (detection, degradation).
+    python -m hil_bench.bench.faults --roads dry_asphalt --kinds edge_jitter,sensor_drift
+
+References: issues 6 and 14 (evidence and goals); DESIGN §7; docs/faults.md (detection,
+degradation).
 """
 
 from __future__ import annotations
@@ -57,6 +64,39 @@ from hil_bench.scenario.schema import Scenario
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIO_FILE = REPO / "scenarios" / "abs_dry_asphalt.yaml"
+#: the shipped ABS stops by road, and a μ-jump (issue 14: "the shipped roads and a μ-jump")
+ROADS: dict[str, Path] = {
+    road: REPO / "scenarios" / f"abs_{road}.yaml"
+    for road in ("dry_asphalt", "wet_asphalt", "dry_cobblestone", "snow", "mu_jump_dry_wet")
+}
+#: roads with the stricter efficiency goal (issue 14: ≥ 0.85 on the shipped dry and wet roads)
+STRICT_ROADS = frozenset(("dry_asphalt", "wet_asphalt"))
+#: Why a kind can escape the ECU, from what it receives alone (listed with any row that was
+#: not detected; a row not detected without an entry is a detection gap, not a limit).
+NOT_OBSERVABLE: dict[str, str] = {
+    "sensor_bias": (
+        "a pressure offset inside the actuator model's band (2 bar + 5 %) is what a brake-gain "
+        "calibration error looks like; a drum-speed offset inside the tyre's slip range is a "
+        "slip the wheel could have (the free-rolling check sees it only with the brake off)"
+    ),
+    "sensor_noise": "noise below the sensor's declared noise level is the sensor's own",
+    "sensor_stuck": (
+        "a value frozen while the true signal is constant within one LSB is what a healthy "
+        "sensor reports too"
+    ),
+    "edge_jitter": (
+        "below 30 rad/s the fourth difference of the edge times is dominated by the wheel's "
+        "own deceleration (∝ α³/ω⁷): jitter there is judged only by the worst-case bounds"
+    ),
+    "frame_delay": (
+        "in fast mode and lockstep a delayed frame still arrives in its period: the ECU's "
+        "inputs are unchanged, so there is nothing to detect (and nothing to degrade)"
+    ),
+    "frame_reorder": (
+        "in fast mode and lockstep the inbox re-sorts a period's frames by their period index: "
+        "what reaches the ECU is in order"
+    ),
+}
 
 #: One representative parameter set per fault kind (DESIGN §7 but ``process_restart``). Faults
 #: that degrade a stream run 0.5 s; faults that cut a signal off entirely (dropouts, a stuck
@@ -102,10 +142,11 @@ LINK_KINDS = frozenset(
 WINDOW_S = 0.05  #: moving window of the re-convergence errors
 DWELL_S = 0.1  #: ... which must then stay within the band this long (or to the stop's end)
 RECONVERGE_FACTOR = 1.5  #: "back to normal": within this factor of the no-fault level
-# the goals of issue 6
-DETECT_GOAL_S = 0.05
-EFFICIENCY_GOAL = 0.75
-RECONVERGE_GOAL_S = 0.5
+# the goals of issue 14 (issue 6's were 50 ms, 0.75 and 500 ms)
+DETECT_GOAL_S = 0.05  #: a broken tooth: one revolution (it shows once a revolution)
+EFFICIENCY_GOAL = 0.80
+EFFICIENCY_GOAL_STRICT = 0.85  #: on :data:`STRICT_ROADS`
+RECONVERGE_GOAL_S = 0.3
 _HUGE = 1e150
 #: flags listed per fault: from its start to this long after its end (FaultLog's grace)
 FLAGS_AFTER_END_S = 0.5
@@ -335,6 +376,7 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
     stop_end = stop_end_s(run)
     xbs = run.ecu["xbs_switched_adaptive"]
     row: dict[str, Any] = {
+        "road": "",
         "kind": "none" if fault is None else fault["kind"],
         "params": "" if fault is None else _params(fault),
         "start_s": None if fault is None else fault["start_s"],
@@ -370,7 +412,10 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
     level_alpha, level_xbs = no_fault_levels(base)
     e_alpha, e_xbs = errors(run)
     n = max(1, round(WINDOW_S / run.period_s))
+    i_start = min(int(np.searchsorted(run.t_s, start)), len(run.t_s) - 1)
+    omega_start = float(run.truth["omega_radps"][i_start])
     row |= {
+        "revolution_s": 2 * math.pi / omega_start if omega_start > 0 else math.inf,
         "detected": detected is not None,
         "detected_s": detected,
         "detect_s": None if detected is None else detected - start,
@@ -408,25 +453,32 @@ def run_faults_bench(
     faults: Sequence[Mapping[str, Any]] = FAULTS,
     overrides: Sequence[str] = (),
     controls: Sequence[str] = CONTROLS,
+    roads: Sequence[str] = tuple(ROADS),
 ) -> list[dict[str, Any]]:
-    """The no-fault row, one row per fault, then the no-fault stop with each of ``controls``
-    (``--set``-style changes). ``out_dir``: keep each run folder there (``none``, ``<kind>``,
-    ``none_<i>``); ``overrides``: changes of the scenario for every run (tests)."""
+    """Per road of ``roads`` (:data:`ROADS`): the no-fault row and one row per fault; then the
+    first road's no-fault stop with each of ``controls`` (``--set``-style changes).
+    ``out_dir``: keep each run folder there (``none``, ``<kind>``, ``none_<i>``; under
+    ``<road>/`` with more than one road); ``overrides``: changes of every run (tests)."""
     with tempfile.TemporaryDirectory(prefix="hil_bench_faults_") as tmp:
         root = Path(out_dir) if out_dir is not None else Path(tmp)
-        base = run_one(load_scenario(SCENARIO_FILE, [*overrides, "faults=[]"]), root / "none")
-        rows = [_row(base, None, None)]
-        rows[0]["reconverge_from"] = _reference_reconvergence(base, faults)
-        for fault in faults:
-            entry = json.dumps(dict(fault))  # JSON is YAML: the --set value of the list
-            scenario = load_scenario(SCENARIO_FILE, [*overrides, f"faults=[{entry}]"])
-            run = run_one(scenario, root / str(fault["kind"]))
-            rows.append(_row(run, fault, base))
+        rows: list[dict[str, Any]] = []
+        for road in roads:
+            file = ROADS[road]
+            where = root / road if len(roads) > 1 else root
+            base = run_one(load_scenario(file, [*overrides, "faults=[]"]), where / "none")
+            rows.append(_row(base, None, None) | {"road": road})
+            rows[-1]["reconverge_from"] = _reference_reconvergence(base, faults)
+            for fault in faults:
+                entry = json.dumps(dict(fault))  # JSON is YAML: the --set value of the list
+                scenario = load_scenario(file, [*overrides, f"faults=[{entry}]"])
+                run = run_one(scenario, where / str(fault["kind"]))
+                rows.append(_row(run, fault, base) | {"road": road})
+        first = roads[0] if roads else "dry_asphalt"
+        where = root / first if len(roads) > 1 else root
         for i, control in enumerate(controls):
-            scenario = load_scenario(SCENARIO_FILE, [*overrides, "faults=[]", control])
-            rows.append(
-                _row(run_one(scenario, root / f"none_{i + 1}"), None, None) | {"params": control}
-            )
+            scenario = load_scenario(ROADS[first], [*overrides, "faults=[]", control])
+            run = run_one(scenario, where / f"none_{i + 1}")
+            rows.append(_row(run, None, None) | {"params": control, "road": first})
     return rows
 
 
@@ -456,34 +508,42 @@ def goals(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     enc_link = [r for r in faults if r["kind"] in ENCODER_KINDS | LINK_KINDS]
     encoder = [r for r in faults if r["kind"] in ENCODER_KINDS]
 
+    def name(r: Mapping[str, Any]) -> str:
+        return f"{r['kind']}@{r['road']}" if r.get("road") else str(r["kind"])
+
     def late(r: Mapping[str, Any], t0: float | None) -> str | None:
         d = r["detected_s"]
-        if d is not None and t0 is not None and d - t0 <= DETECT_GOAL_S + 1e-9:
+        goal = DETECT_GOAL_S
+        if r["kind"] == "broken_tooth" and t0 == r["start_s"]:
+            goal = max(goal, r.get("revolution_s", goal))  # it shows once a revolution
+        if d is not None and t0 is not None and d - t0 <= goal + 1e-9:
             return None
-        return f"{r['kind']} ({_ms(None if d is None or t0 is None else d - t0)})"
+        return f"{name(r)} ({_ms(None if d is None or t0 is None else d - t0)})"
 
     def locked(r: Mapping[str, Any]) -> str | None:
         if not r["wheel_lock_s"]:
             return None
         t, v = r["lock_onset"]
         return (
-            f"{r['kind']} ({r['wheel_lock_s']:.3f} s from {t:.2f} s at {v:.1f} m/s, "
+            f"{name(r)} ({r['wheel_lock_s']:.3f} s from {t:.2f} s at {v:.1f} m/s, "
             f"{t - r['end_s']:+.2f} s after the fault's end)"
         )
 
     def inefficient(r: Mapping[str, Any]) -> str | None:
         e = r["efficiency"]
-        return None if e is not None and e >= EFFICIENCY_GOAL else f"{r['kind']} ({_num(e, 3)})"
+        goal = EFFICIENCY_GOAL_STRICT if r.get("road") in STRICT_ROADS else EFFICIENCY_GOAL
+        return None if e is not None and e >= goal else f"{name(r)} ({_num(e, 3)})"
 
     def slow(r: Mapping[str, Any]) -> str | None:
         a, x = r["reconverge_alpha_s"], r["reconverge_xbs_s"]
         if a is not None and x is not None and max(a, x) <= RECONVERGE_GOAL_S:
             return None
-        return f"{r['kind']} (α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms)"
+        return f"{name(r)} (α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms)"
 
     checks = [
         (
-            f"encoder and link faults detected within {DETECT_GOAL_S * 1e3:.0f} ms of the start",
+            f"encoder and link faults detected within {DETECT_GOAL_S * 1e3:.0f} ms of the start "
+            "(a broken tooth: one revolution)",
             [late(r, r["start_s"]) for r in enc_link],
         ),
         (
@@ -492,7 +552,12 @@ def goals(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             [late(r, r["first_injected_s"]) for r in encoder],
         ),
         ("no wheel lock above the stop speed", [locked(r) for r in faults]),
-        (f"efficiency ≥ {EFFICIENCY_GOAL}", [inefficient(r) for r in faults]),
+        (
+            f"efficiency ≥ {EFFICIENCY_GOAL} (≥ {EFFICIENCY_GOAL_STRICT} on "
+            + ", ".join(sorted(STRICT_ROADS))
+            + ")",
+            [inefficient(r) for r in faults],
+        ),
         (
             f"estimates re-converge within {RECONVERGE_GOAL_S * 1e3:.0f} ms of the end",
             [slow(r) for r in faults],
@@ -529,10 +594,10 @@ def format_accounting(rows: Sequence[Mapping[str, Any]]) -> str:
 def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     """The rows as a Markdown table, then the goals (prints well in a terminal too)."""
     lines = [
-        "| fault | parameters | window s | detected | detect ms | 1st symptom ms | flags "
+        "| road | fault | parameters | window s | detected | detect ms | 1st symptom ms | flags "
         "| ECU response | efficiency | XBS RMSE | α RMSE rad/s² | lock s (at t, v_x) "
         "| re-conv. α ms | re-conv. XBS ms |",
-        "|---|---|---|---|---:|---:|---|---|---:|---:|---:|---|---:|---:|",
+        "|---|---|---|---|---|---:|---:|---|---|---:|---:|---:|---|---:|---:|",
     ]
     for r in rows:
         lock = _num(r["wheel_lock_s"], 3)
@@ -551,7 +616,9 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
                 "–" if first is None else _num(first - r["start_s"], 0, 1e3),
                 ", ".join(r["flags"]) or "none",
             ]
-        cells += [
+        cells = [
+            r.get("road", ""),
+            *cells,
             r["response"],
             _num(r["efficiency"], 3),
             _xbs(r["xbs_rmse"], r["xbs_abs_max"]),
@@ -561,27 +628,38 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
             "" if r["kind"] == "none" else _num(r["reconverge_xbs_s"], 0, 1e3),
         ]
         lines.append("| " + " | ".join(cells) + " |")
-    base = next((r for r in rows if r["kind"] != "none" and "alpha_level" in r), None)
-    if base is not None:
-        lines.append(
-            f"\nno-fault levels over the stop: α̂ RMSE {base['alpha_level']:.1f} rad/s², XBS "
-            f"RMSE {base['xbs_level']:.2f}; re-converged: the {WINDOW_S * 1e3:.0f} ms moving RMS "
-            f"within {RECONVERGE_FACTOR}× of these for {DWELL_S * 1e3:.0f} ms "
-            f"('–': not before the stop ended)"
-        )
-    ref = rows[0].get("reconverge_from") if rows and rows[0]["kind"] == "none" else None
-    if ref:
-        lines.append(
-            "the same test on the no-fault run: "
-            + "; ".join(
-                f"from {end:g} s α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms"
-                for end, (a, x) in ref.items()
+    lines.append("")
+    for road in dict.fromkeys(r.get("road", "") for r in rows):
+        base = next((r for r in rows if r.get("road", "") == road and "alpha_level" in r), None)
+        if base is not None:
+            lines.append(
+                f"{road or 'no-fault'} levels over the stop: α̂ RMSE {base['alpha_level']:.1f} "
+                f"rad/s², XBS RMSE {base['xbs_level']:.2f}; re-converged: the "
+                f"{WINDOW_S * 1e3:.0f} ms moving RMS within {RECONVERGE_FACTOR}× of these for "
+                f"{DWELL_S * 1e3:.0f} ms ('–': not before the stop ended)"
             )
-        )
+        ref = next(
+            (r.get("reconverge_from") for r in rows
+             if r.get("road", "") == road and r["kind"] == "none"), None,
+        )  # fmt: skip
+        if ref:
+            lines.append(
+                "the same test on the no-fault run: "
+                + "; ".join(
+                    f"from {end:g} s α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms"
+                    for end, (a, x) in ref.items()
+                )
+            )
     lines.append("")
     for g in goals(rows):
         verdict = "met" if g["met"] else "NOT met: " + "; ".join(g["missed_by"])
         lines.append(f"- {g['goal']}: {verdict}")
+    missed = [r for r in rows if r["kind"] != "none" and not r.get("detected", True)]
+    if missed:
+        lines += ["", "not detected, and why:"]
+        for r in missed:
+            why = NOT_OBSERVABLE.get(r["kind"], "no reason known: a detection gap")
+            lines.append(f"- `{r['kind']}` ({r['params']}) on {r.get('road') or '–'}: {why}")
     if any(r["kind"] in LINK_KINDS for r in rows):
         lines += ["", format_accounting(rows)]
     return "\n".join(lines)
@@ -591,8 +669,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="keep the run folders here")
     parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    parser.add_argument(
+        "--roads", default=",".join(ROADS), help="comma-separated, of: " + ", ".join(ROADS)
+    )
+    parser.add_argument("--kinds", default="", help="comma-separated fault kinds (all: empty)")
+    parser.add_argument("--no-controls", action="store_true", help="skip the control stops")
     args = parser.parse_args(argv)
-    rows = run_faults_bench(args.out)
+    roads = [r for r in args.roads.split(",") if r]
+    unknown = [r for r in roads if r not in ROADS]
+    if unknown:
+        parser.error(f"unknown road(s) {', '.join(unknown)}: expected {', '.join(ROADS)}")
+    kinds = {k for k in args.kinds.split(",") if k}
+    faults = [f for f in FAULTS if not kinds or f["kind"] in kinds]
+    controls = () if args.no_controls else CONTROLS
+    rows = run_faults_bench(args.out, faults, controls=controls, roads=roads)
     print(json.dumps(rows, indent=2, default=str) if args.json else format_table(rows))
     return 0
 
