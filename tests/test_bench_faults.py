@@ -88,11 +88,13 @@ def test_goals_name_the_rows_that_miss_them() -> None:
         {"kind": "none"},
         _row("frame_loss"),
         _row("bus_off", detected_s=1.3),
-        _row("broken_tooth", detected_s=1.053, first_injected_s=1.05),
+        _row("broken_tooth", detected_s=1.053, first_injected_s=1.05, revolution_s=0.04),
+        _row("broken_tooth", detected_s=1.09, first_injected_s=1.088, revolution_s=0.12),
         _row(
             "sensor_drift",
             detected_s=None,
-            efficiency=0.7,
+            efficiency=0.82,
+            road="dry_asphalt",
             wheel_lock_s=0.1,
             lock_onset=(1.53, 12.9),
             reconverge_xbs_s=None,
@@ -100,14 +102,20 @@ def test_goals_name_the_rows_that_miss_them() -> None:
     ]
     start, edge, lock, efficiency, reconverge = goals(rows)
     assert "bus_off (300 ms)" in start["missed_by"]
-    assert "broken_tooth (53 ms)" in start["missed_by"]
+    # a broken tooth shows once a revolution: 53 ms misses a 40 ms revolution, 90 ms of a
+    # 120 ms revolution does not
+    assert start["missed_by"].count("broken_tooth (53 ms)") == 1
+    assert not any("90 ms" in m for m in start["missed_by"])
     assert not any("sensor_drift" in m for m in start["missed_by"])  # not in the 50 ms goal
     assert edge["met"]  # broken_tooth: detected 3 ms after the tooth first passed
     assert lock["missed_by"] == [
-        "sensor_drift (0.100 s from 1.53 s at 12.9 m/s, +0.03 s after the fault's end)"
+        "sensor_drift@dry_asphalt (0.100 s from 1.53 s at 12.9 m/s, +0.03 s after the fault's end)"
     ]
-    assert efficiency["missed_by"] == ["sensor_drift (0.700)"]
-    assert reconverge["missed_by"] == ["sensor_drift (α 100 ms, XBS – ms)"]
+    # 0.82 meets the 0.80 goal, not the 0.85 of the shipped dry and wet roads
+    assert efficiency["missed_by"] == ["sensor_drift@dry_asphalt (0.820)"]
+    assert reconverge["missed_by"] == ["sensor_drift@dry_asphalt (α 100 ms, XBS – ms)"]
+    rows[1] |= {"reconverge_alpha_s": 0.31}  # the goal is 300 ms
+    assert any(m.startswith("frame_loss") for m in goals(rows)[4]["missed_by"])
 
 
 def _csv(path: Path) -> dict[str, np.ndarray]:
@@ -118,7 +126,9 @@ def _csv(path: Path) -> dict[str, np.ndarray]:
 
 def test_bench_code_path_on_one_short_fault(tmp_path: Path) -> None:
     fault = {"kind": "encoder_dropout", "start_s": 1.0, "end_s": 1.1}
-    rows = run_faults_bench(tmp_path, [fault], ["duration_s=1.4"], controls=())
+    rows = run_faults_bench(
+        tmp_path, [fault], ["duration_s=1.4"], controls=(), roads=("dry_asphalt",)
+    )
     base, row = rows
     summary = json.loads((tmp_path / "encoder_dropout" / "summary.json").read_text())
     ecu = _csv(tmp_path / "encoder_dropout" / "ecu.csv")
@@ -168,3 +178,16 @@ def test_bench_code_path_on_one_short_fault(tmp_path: Path) -> None:
     text = format_table(rows)
     assert "| `encoder_dropout` | " in text and "| yes |" in text
     assert sum(line.startswith("| ") for line in text.splitlines()) == 3  # header, two rows
+
+
+def test_table_has_the_road_and_says_why_a_kind_was_not_detected() -> None:
+    base = {"kind": "none", "road": "wet_asphalt", "params": "", "flags": [],
+            "response": "none", "efficiency": 0.9, "xbs_rmse": 1.0, "xbs_abs_max": 2.0,
+            "alpha_rmse": 5.0, "wheel_lock_s": 0.0, "lock_onset": None}  # fmt: skip
+    row = base | _row("sensor_stuck", road="wet_asphalt", detected=False, detected_s=None)
+    row |= {"params": "sensor=pressure", "detect_s": None, "flags": [], "response": "none"}
+    gap = row | {"kind": "extra_edges"}
+    text = format_table([base, row, gap])
+    assert "| wet_asphalt | `sensor_stuck` | sensor=pressure |" in text
+    assert "- `sensor_stuck` (sensor=pressure) on wet_asphalt: a value frozen while" in text
+    assert "- `extra_edges` (sensor=pressure) on wet_asphalt: no reason known" in text
