@@ -89,36 +89,41 @@ class ResidualTrend:
         self.cfg = cfg
         self.window = max(2, round(cfg.pressure_trend_window_s / period_s))
         self._rate_tol = cfg.pressure_lag_tolerance_s / period_s  # τ_tol per period of Δ(ΔP)
-        self._noise = 4 * math.sqrt(2.0) * cfg.pressure_noise_std_bar + 2 * lsb_bar
+        self._base = cfg.pressure_trend_bar + 4 * math.sqrt(2.0) * cfg.pressure_noise_std_bar
+        self._base += 2 * lsb_bar  # what the residual may move on its own, plus the noise
+        self._rel = cfg.pressure_residual_rel
         self.reset()
 
     def reset(self) -> None:
-        #: (residual, model pressure, model change per period) of the last W + 1 periods
-        self._hist: deque[tuple[float, float, float]] = deque(maxlen=self.window + 1)
+        #: (residual, model pressure, model change per period) of the last W periods, a ring
+        self._hist: list[_Sample | None] = [None] * self.window
+        self._i = 0  # where the sample W periods back is (and this one goes)
         self._ref: _Sample | None = None  # latched reference
         self._steady = 0  # periods the latched residual has not moved
 
     def _allowance(self, now: _Sample, then: _Sample) -> float:
-        c = self.cfg
         return (
-            c.pressure_trend_bar
-            + c.pressure_residual_rel * abs(now[1] - then[1])
+            self._base
+            + self._rel * abs(now[1] - then[1])
             + self._rate_tol * abs(now[2] - then[2])
             + 1.5 * (abs(now[2]) + abs(then[2]))
-            + self._noise
         )
 
     def step(self, residual_bar: float, model_bar: float, change_bar: float) -> bool:
         """Push this period's residual, model pressure and model change; True: drifting."""
         now = (residual_bar, model_bar, change_bar)
-        hist = self._hist
-        hist.append(now)
-        moving = len(hist) > self.window and (
-            abs(residual_bar - hist[0][0]) > self._allowance(now, hist[0])
-        )
+        i = self._i
+        then = self._hist[i]  # W periods back (None while filling)
+        self._hist[i] = now
+        self._i = i + 1 if i + 1 < self.window else 0
+        moving = False
+        if then is not None:
+            moved = abs(residual_bar - then[0])
+            # the allowance is at least its base: the common, quiet case needs no more
+            moving = moved > self._base and moved > self._allowance(now, then)
         if self._ref is None:
             if moving:
-                self._ref, self._steady = hist[0], 0
+                self._ref, self._steady = then, 0
             return moving
         # latched: held while the residual keeps moving or stays away from where it was; a
         # residual that has sat still for a whole window releases it (a level left behind is

@@ -133,7 +133,13 @@ class EncoderMonitor:
         # pattern (−1)^j does not enter), healthy per-edge angle error σ_φ
         self._stride = cfg.edges_per_tooth
         self._sigma_phi = cfg.edge_angle_error_max_rad / 5.0
-        self._jitter_limit2 = 70.0 * cfg.jitter_factor**2  # (factor·√70)²
+        self._jitter_n = cfg.jitter_window
+        # the window's sum of (Δ⁴t/σ_t)² beyond n·(factor·√70)²
+        self._jitter_limit_sum = 70.0 * cfg.jitter_factor**2 * cfg.jitter_window
+        self._jitter_min_w = cfg.jitter_min_speed_radps
+        self._d4_step = self._stride * self.dtheta  # the angle between edges of one kind
+        self._d4_kinematic = 30.0 * self._d4_step**4  # 2 × 15 Δθ⁴ (constant deceleration)
+        self._tick2_12 = tick_s * tick_s / 12.0
         self.reset()
 
     def reset(self) -> None:
@@ -150,7 +156,7 @@ class EncoderMonitor:
         self._forget_jitter()
 
     def _forget_jitter(self) -> None:
-        self._d4_ticks: deque[int] = deque(maxlen=4 * self._stride + 1)  # consecutive edges
+        self._d4_gaps: deque[int] = deque(maxlen=4 * self._stride)  # one-count intervals, ticks
         self._d4_sq: deque[float] = deque()  # (Δ⁴t / σ_t)² of the window
         self._d4_sum = 0.0
 
@@ -257,44 +263,52 @@ class EncoderMonitor:
         return self._jitter(dyn) | self._timing_noise(new)
 
     def _timing_noise(self, new: Interval) -> int:
-        """The fourth-difference statistic of the module docstring (EDGE_JITTER)."""
-        ticks = self._d4_ticks
-        if not ticks:
-            ticks.append(new.a)
-        ticks.append(new.b)
-        if len(ticks) < 4 * self._stride + 1:
+        """The fourth-difference statistic of the module docstring (EDGE_JITTER).
+
+        From the last 4·s one-count intervals (s = edges of one kind per tooth), summed s at
+        a time to J1..J4: Δ⁴t = J4 − 3 J3 + 3 J2 − J1 (Δ⁴ of the times is Δ³ of the
+        intervals), kept incrementally: O(1) per edge."""
+        gaps = self._d4_gaps
+        gaps.append((new.b - new.a) % TIMER_MODULUS)  # a forward step: the interval in ticks
+        s = self._stride
+        if len(gaps) < 4 * s:
             return F.NONE
-        s, t0 = self._stride, ticks[0]
-        t = [signed_diff(ticks[i * s], t0, TIMER_BITS) for i in range(5)]
+        if s == 1:
+            j1, j2, j3, j4 = gaps
+        else:
+            g = list(gaps)
+            j1, j2, j3, j4 = (sum(g[i * s : (i + 1) * s]) for i in range(4))
         tick = self.tick_s
-        span = t[4] * tick
-        if span <= 0:
+        span = (j1 + j2 + j3 + j4) * tick
+        if span <= 0 or j1 + j2 <= 0 or j3 + j4 <= 0:
             return F.NONE
-        w = 4 * s * self.dtheta / span
-        if w < self.cfg.jitter_min_speed_radps:
-            self._d4_sq.clear()
-            self._d4_sum = 0.0
+        step = self._d4_step
+        w = 4 * step / span
+        if w < self._jitter_min_w:
+            if self._d4_sq:
+                self._d4_sq.clear()
+                self._d4_sum = 0.0
             return F.NONE
-        d4 = (t[4] - 4 * t[3] + 6 * t[2] - 4 * t[1]) * tick  # t[0] = 0
+        d4 = (j4 - 3 * j3 + 3 * j2 - j1) * tick
         # kinematics: at constant α, t = T(θ) has T⁗ = −15 α³/ω⁷; α from the window's first
         # and last two spacings (jitter averages out of them), allowed twice over
-        w_a = 2 * s * self.dtheta / ((t[2] - t[0]) * tick)
-        w_b = 2 * s * self.dtheta / ((t[4] - t[2]) * tick)
-        alpha = (w_b - w_a) / (0.5 * span)
-        step = s * self.dtheta
-        kinematic = 30.0 * abs(alpha) ** 3 * step**4 / w**7
-        excess = max(0.0, abs(d4) - kinematic)
-        sigma2 = (self._sigma_phi / w) ** 2 + tick * tick / 12.0
-        z = excess * excess / sigma2
+        alpha = (2 * step / ((j3 + j4) * tick) - 2 * step / ((j1 + j2) * tick)) / (0.5 * span)
+        w2 = w * w
+        a = abs(alpha)
+        kinematic = self._d4_kinematic * a * a * a / (w2 * w2 * w2 * w)
+        excess = abs(d4) - kinematic
+        if excess < 0.0:
+            excess = 0.0
+        z = excess * excess / ((self._sigma_phi / w) ** 2 + self._tick2_12)
         window = self._d4_sq
         window.append(z)
         self._d4_sum += z
-        if len(window) > self.cfg.jitter_window:
+        if len(window) > self._jitter_n:
             self._d4_sum -= window.popleft()
-        if len(window) < self.cfg.jitter_window:
+        elif len(window) < self._jitter_n:
             return F.NONE
         # mean of (Δ⁴t)² beyond (factor·√70 σ_t)²: timing noise no healthy encoder has
-        return F.EDGE_JITTER if self._d4_sum > self._jitter_limit2 * len(window) else F.NONE
+        return F.EDGE_JITTER if self._d4_sum > self._jitter_limit_sum else F.NONE
 
     def _jitter(self, dyn: WheelBounds) -> int:
         if len(self.unit) < 4:
