@@ -25,7 +25,7 @@ Per edge, on the interval τ between consecutive edges and the count step n:
   with the weights (1, −4, 6, −4, 1), √70 σ (issue 14: the worst-case Δ³ bound below is
   20× looser than a 20 µs jitter under braking);
 - no edge although the wheel, decelerating at most D from its last speed, must have turned
-  ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT;
+  ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT, held until the next edge;
 - the raw step rules (reordered, duplicate, backwards, no step) are the edge sequencer's
   (:func:`hil_bench.estimators.edge_unwrap.classify_step`), mapped here onto flags.
 
@@ -153,6 +153,7 @@ class EncoderMonitor:
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
         self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
         self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
+        self._dropped = False  # ENCODER_DROPOUT raised since the last edge
         self._forget_jitter()
 
     def _forget_jitter(self) -> None:
@@ -207,6 +208,7 @@ class EncoderMonitor:
         if self.last is None:
             self.last = (t, c)
             self._refs = None
+            self._dropped = False
             return F.NONE
         a, last_c = self.last
         dc = signed_diff(c, last_c, EDGE_COUNT_BITS)
@@ -215,6 +217,7 @@ class EncoderMonitor:
             return _STEP_FLAGS[kind]  # the last edge stays the reference
         self.last = (t, c)
         self._refs = None  # the dropout references change with the last edge
+        self._dropped = False  # an edge: a dropout, if any, has ended
         self.count += dc
         if kind != FORWARD:
             self.anomaly = True
@@ -338,6 +341,11 @@ class EncoderMonitor:
         elapsed = signed_diff(now, last_t, TIMER_BITS) * self.tick_s
         if elapsed <= 0:
             return False
+        if self._dropped:
+            # held until the next edge (the cause lasts): later the worst-case bounds would
+            # let the wheel have stopped meanwhile, and the flag would end ≈ 20 ms into a
+            # dropout of any length (issue 14)
+            return True
         if self._refs is None:  # how long before the last edge each reference began
             tick = self.tick_s
             self._refs = [
@@ -353,7 +361,8 @@ class EncoderMonitor:
             return False
         stop_s = w0 / decel
         theta = w0 * elapsed - decel * elapsed**2 / 2 if elapsed < stop_s else w0 * stop_s / 2
-        return theta > self._dropout_need
+        self._dropped = theta > self._dropout_need
+        return self._dropped
 
     def _summarise(self) -> None:
         """The window's and the revolution's mean speeds: they change only with an edge."""
