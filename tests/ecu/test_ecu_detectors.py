@@ -148,3 +148,18 @@ def test_the_flag_ends_when_the_residual_returns() -> None:
     flags = _trend_run(lambda k, p: 0.04 * (k - 30) if 30 <= k < 130 else 0.0, lambda k: 50.0, 250)
     assert all(flags[39:130])
     assert not any(flags[130 + 2 * 20 + 1 :])
+
+
+def test_encoder_dropout_is_flagged_for_as_long_as_it_lasts() -> None:
+    """A 300 ms dropout at 83 rad/s under 60 bar: flagged within 3 pitches (≈ 4 ms) and then
+    every period until the first edge after it. Before, the flag ended ≈ 20 ms in — once the
+    worst-case deceleration lets the wheel have stopped — and the ABS fallback with it."""
+    rig = Rig(omega0_radps=83.0, pressure_bar=lambda t: 60.0, drum_mps=lambda t: 25.0)
+    spec = FaultSpec("encoder_dropout", 0.2, 0.5, {})
+    flags = _diagnose(rig, 0.6, [spec])
+    hits = [t for t, f in flags if f & F.ENCODER_DROPOUT]
+    assert hits and hits[0] - 0.2 <= 0.005
+    pitch_s = 2 * math.pi / TEETH / 83.0
+    during = [f for t, f in flags if hits[0] <= t < 0.5]
+    assert all(f & F.ENCODER_DROPOUT for f in during)
+    assert not any(f & F.ENCODER_DROPOUT for t, f in flags if t > 0.5 + 2 * pitch_s)
