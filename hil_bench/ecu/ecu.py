@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hil_bench.clock import TickUnwrapper
-from hil_bench.control.base import ControlInput, Controller
+from hil_bench.control.base import ControlInput, Controller, ControlOutput
 from hil_bench.ecu.diagnostics import EcuDiagnostics
 from hil_bench.estimators.augmented_state import AugmentedStateObserver
 from hil_bench.estimators.drum_speed import DrumSpeedFilter
@@ -141,6 +141,10 @@ class Ecu:
         drum = self.drum_speed.step(v_mps)
         vx, vx_dot = drum.vx_mps, drum.vx_dot_mps2
         p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None
+        if diagnosis.active_bits & _PRESSURE_SUSPECT:
+            # a flagged sensor never feeds the loop (issue 14): the brake model's pressure
+            # stands in for it in the wheel-speed input, the controller and the fallback
+            p_bar = self.diagnostics.model_pressure_bar
         if p_bar is not None:
             self._pressure_bar = p_bar
         # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
@@ -185,6 +189,7 @@ class Ecu:
                 truth.xbs,
                 truth.slip,
                 braking,
+                truth.slip,  # slip_est
             )
         else:
             braking = t_s >= s.braking_start_s and vx >= s.stop_speed_mps
@@ -199,11 +204,20 @@ class Ecu:
                 sa.xbs_hat,
                 truth.slip if truth is not None else None,
                 braking,
+                slip,  # slip_est
             )
-        out = self.controller.step(inp, dt)
-        fallback = degraded.abs_fallback
-        requested = self._fallback.step(out.pressure_cmd_bar, self._pressure_bar, braking, fallback)
-        phase = PHASE_FALLBACK if fallback and braking else out.phase
+        # in the fallback a controller that can be parked is not stepped on the untrusted
+        # signals (they would overwrite its last good release pressure): it is parked at the
+        # safe pressure and resumes from there, not from 0 bar (issue 14)
+        fallback = degraded.abs_fallback and braking
+        overridden = getattr(self.controller, "overridden", None) if fallback else None
+        out = _PARKED if overridden is not None else self.controller.step(inp, dt)
+        requested = self._fallback.step(
+            out.pressure_cmd_bar, self._pressure_bar, braking, degraded.abs_fallback
+        )
+        phase = PHASE_FALLBACK if fallback else out.phase
+        if overridden is not None:
+            overridden(requested)
         cmd_bar = _quantise_command(requested, s.max_pressure_bar)
         self._last_cmd_bar = cmd_bar
         step = period_end.step
@@ -234,11 +248,13 @@ class Ecu:
 
 
 _EDGE_GAP = FLAG_BITS.EDGE_GAP
+_PRESSURE_SUSPECT = FLAG_BITS.PRESSURE_IMPLAUSIBLE | FLAG_BITS.PRESSURE_DROPOUT
 #: Ψ of a period in which the observers did not run (held): no excitation.
 _NO_EXCITATION = ((0.0, 0.0), (0.0, 0.0))
 
 #: abs_phase while the ECU overrides the controller with its safe pressure.
 PHASE_FALLBACK = 9
+_PARKED = ControlOutput(0.0, PHASE_FALLBACK)  # a parked controller's (ignored) output
 
 
 class SafePressure:

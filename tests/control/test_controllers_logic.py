@@ -245,3 +245,44 @@ def test_pressure_profile_interpolates() -> None:
     ):
         with pytest.raises(ValueError, match=message):
             PressureProfileParams(profile_bar=points)
+
+
+def test_five_phase_resumes_from_the_safe_pressure_after_a_fallback() -> None:
+    """While the ECU overrides the cycle (ABS fallback) it does not step it on the untrusted
+    signals (they would run its command down and overwrite P_rel): ``overridden`` parks it in
+    the re-apply at the safe pressure with the last good P_rel kept, so regulation resumes
+    there (issue 14: it restarted from 0 bar)."""
+    c = FivePhaseAbs(FP)
+    c.step(inp(), DT)
+    c.step(inp(z1_mps2=-25.0, pressure_bar=50.0), DT)  # release from 50 bar: P_rel = 50
+    for _ in range(200):  # the fallback: the ECU parks the cycle instead of stepping it
+        c.overridden(35.0)  # the ECU's safe pressure, below ρ·P_rel = 40 bar
+    assert c.release_pressure_bar == 50.0
+    out = c.step(inp(z1_mps2=0.0, pressure_bar=35.0), DT)  # fallback over, signals sane
+    assert (out.phase, out.pressure_cmd_bar) == (4, pytest.approx(35.0 + 0.3))  # re-apply at r4
+    for _ in range(17):  # the check precedes the ramp: 35.3 + 16 × 0.3 ≥ 40 = ρ·P_rel at the 17th
+        out = c.step(inp(z1_mps2=0.0, pressure_bar=38.0), DT)
+    assert out.phase == 5
+    out = c.step(inp(z1_mps2=-25.0, pressure_bar=40.3), DT)  # a locking wheel: release
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(40.3 - 0.4))
+    idle = FivePhaseAbs(FP)
+    idle.overridden(40.0)  # not regulating (inactive): nothing to park
+    assert idle.step(inp(braking=False), DT).phase == 0
+
+
+def test_five_phase_slip_guard_releases_and_dumps_a_locking_wheel() -> None:
+    """Near the stop speed z1 reacts late (λ̇ ≈ z1/v_x): a slip estimate below −slip_guard
+    starts the release whatever z1 says, and the release runs DUMP_FACTOR × faster while the
+    slip stays there (issue 14: locks at 3–4 m/s under single faults)."""
+    from hil_bench.control.five_phase import DUMP_FACTOR
+
+    c = FivePhaseAbs(FP)
+    c.step(inp(), DT)
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=50.0, slip_est=-0.4), DT)  # inside the guard
+    assert out.phase == 1
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=50.0, slip_est=-0.6), DT)
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(50.0 - DUMP_FACTOR * 0.4))
+    out = c.step(inp(z1_mps2=-5.0, pressure_bar=49.0, slip_est=-0.3), DT)  # recovering
+    assert (out.phase, out.pressure_cmd_bar) == (2, pytest.approx(50.0 - DUMP_FACTOR * 0.4 - 0.4))
+    with pytest.raises(ValueError, match="slip_guard"):
+        FivePhaseParams(slip_guard=0.0)

@@ -42,6 +42,11 @@ class DiagnosticsConfig:
     edge_angle_error_max_rad: float = 2.5e-4  #: per edge: pitch + pulse-width (5σ of 5e-5)
     harmonic_error_max_rad: float = 3.0e-3  #: amplitude of the smooth error (1.5 mrad ecc.)
     harmonic_order_max: int = 2  #: eccentricity 1/rev, tilt 2/rev
+    #: edge-time noise statistic (EDGE_JITTER): judged above this speed, over this many
+    #: fourth differences, beyond this factor of a healthy encoder's level
+    jitter_min_speed_radps: float = 30.0
+    jitter_window: int = 8
+    jitter_factor: float = 3.0
     dropout_edges: int = 3  #: edges that must be missing before ENCODER_DROPOUT
     # sensors: nominal noise (standard deviation) and what is tolerated
     pressure_noise_std_bar: float = 0.0
@@ -51,6 +56,10 @@ class DiagnosticsConfig:
     noise_window: int = 16  #: samples of the robust noise estimate
     pressure_residual_bar: float = 2.0  #: allowed |measured − actuator model|, absolute ...
     pressure_residual_rel: float = 0.05  #: ... plus relative
+    #: residual trend (drift): window, what it may move on its own, the lag error allowed
+    pressure_trend_window_s: float = 0.02
+    pressure_trend_bar: float = 0.3
+    pressure_lag_tolerance_s: float = 0.003
     free_rolling_pressure_bar: float = 0.5  #: below: the brake torque is negligible
     free_rolling_mu: float = 0.02  #: tyre force bound that keeps the tyre linear on ice
     free_rolling_settle_s: float = 0.1
@@ -69,7 +78,8 @@ class DiagnosticsConfig:
             "max_pressure_bar", "max_pressure_rate_bar_per_s", "brake_time_constant_s", "mu_max",
             "xbs_min", "xbs_max", "max_drum_accel_mps2", "max_drum_speed_mps",
             "wheel_accel_margin_radps2", "edge_angle_error_max_rad", "pressure_noise_max_bar",
-            "drum_speed_noise_max_mps", "stale_after_s", "delay_limit_periods", "hold_s",
+            "drum_speed_noise_max_mps", "pressure_trend_window_s", "pressure_trend_bar",
+            "stale_after_s", "delay_limit_periods", "hold_s",
         )  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:

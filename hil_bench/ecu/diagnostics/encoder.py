@@ -14,8 +14,18 @@ Per edge, on the interval τ between consecutive edges and the count step n:
 - the third difference of edge times Δ³t = T'''(θ) Δθ³ + errors, with
   |T'''| ≤ 3A²/ω⁵ + J/ω⁴ (T(θ) the inverse trajectory, J the jerk bound) and errors
   ≤ 8 e_edge/ω + 4 ticks ⇒ EDGE_JITTER beyond;
+- the RMS of the fourth difference of edge times (edges of one kind, ``jitter_window`` of
+  them, above ``jitter_min_speed_radps``) against a healthy encoder's level
+  √70 σ_t, σ_t² = (σ_φ/ω)² + tick²/12 (σ_φ = ``edge_angle_error_max_rad``/5, the tolerance's
+  1σ; floor quantisation uniform over a tick) ⇒ EDGE_JITTER beyond ``jitter_factor`` × it.
+  This is the statistic that separates jitter from braking: the edge times' dynamics T(θ)
+  are smooth, so Δ⁴t = T⁗(θ) Δθ⁴ is small at speed (what a constant deceleration leaves,
+  15|α|³Δθ⁴/ω⁷ with α measured over the window, is allowed twice over), while white timing
+  noise of σ enters
+  with the weights (1, −4, 6, −4, 1), √70 σ (issue 14: the worst-case Δ³ bound below is
+  20× looser than a 20 µs jitter under braking);
 - no edge although the wheel, decelerating at most D from its last speed, must have turned
-  ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT;
+  ``dropout_edges`` edges since the last one ⇒ ENCODER_DROPOUT, held until the next edge;
 - the raw step rules (reordered, duplicate, backwards, no step) are the edge sequencer's
   (:func:`hil_bench.estimators.edge_unwrap.classify_step`), mapped here onto flags.
 
@@ -119,6 +129,17 @@ class EncoderMonitor:
         )
         self._spacing: dict[int, float] = {}  # spacing_error(n), memoised: n takes few values
         self._three_spacings_lo = 3 * self.dtheta * (1 - self.spacing_error(3))  # 3Δθ(1 − δ₃)
+        # jitter statistic: edges of one kind (both edges: every other one, so the duty-cycle
+        # pattern (−1)^j does not enter), healthy per-edge angle error σ_φ
+        self._stride = cfg.edges_per_tooth
+        self._sigma_phi = cfg.edge_angle_error_max_rad / 5.0
+        self._jitter_n = cfg.jitter_window
+        # the window's sum of (Δ⁴t/σ_t)² beyond n·(factor·√70)²
+        self._jitter_limit_sum = 70.0 * cfg.jitter_factor**2 * cfg.jitter_window
+        self._jitter_min_w = cfg.jitter_min_speed_radps
+        self._d4_step = self._stride * self.dtheta  # the angle between edges of one kind
+        self._d4_kinematic = 30.0 * self._d4_step**4  # 2 × 15 Δθ⁴ (constant deceleration)
+        self._tick2_12 = tick_s * tick_s / 12.0
         self.reset()
 
     def reset(self) -> None:
@@ -132,6 +153,13 @@ class EncoderMonitor:
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
         self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
         self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
+        self._dropped = False  # ENCODER_DROPOUT raised since the last edge
+        self._forget_jitter()
+
+    def _forget_jitter(self) -> None:
+        self._d4_gaps: deque[int] = deque(maxlen=4 * self._stride)  # one-count intervals, ticks
+        self._d4_sq: deque[float] = deque()  # (Δ⁴t / σ_t)² of the window
+        self._d4_sum = 0.0
 
     # -- error bounds ----------------------------------------------------------------------
 
@@ -180,6 +208,7 @@ class EncoderMonitor:
         if self.last is None:
             self.last = (t, c)
             self._refs = None
+            self._dropped = False
             return F.NONE
         a, last_c = self.last
         dc = signed_diff(c, last_c, EDGE_COUNT_BITS)
@@ -188,6 +217,7 @@ class EncoderMonitor:
             return _STEP_FLAGS[kind]  # the last edge stays the reference
         self.last = (t, c)
         self._refs = None  # the dropout references change with the last edge
+        self._dropped = False  # an edge: a dropout, if any, has ended
         self.count += dc
         if kind != FORWARD:
             self.anomaly = True
@@ -215,6 +245,7 @@ class EncoderMonitor:
     def _forget(self) -> None:
         """An anomaly: the speed windows and the third differences start over."""
         self.unit.clear()
+        self._forget_jitter()
         self.window.clear()
         self.rev.clear()
         self._summaries_valid = False
@@ -229,9 +260,58 @@ class EncoderMonitor:
         self._summaries_valid = False
         if dc > 1:
             self.unit = [new.b]
+            self._forget_jitter()
             return F.EDGE_GAP  # edges not received (the count is right)
         self.unit = [*self.unit[-3:], new.b] if self.unit else [new.a, new.b]
-        return self._jitter(dyn)
+        return self._jitter(dyn) | self._timing_noise(new)
+
+    def _timing_noise(self, new: Interval) -> int:
+        """The fourth-difference statistic of the module docstring (EDGE_JITTER).
+
+        From the last 4·s one-count intervals (s = edges of one kind per tooth), summed s at
+        a time to J1..J4: Δ⁴t = J4 − 3 J3 + 3 J2 − J1 (Δ⁴ of the times is Δ³ of the
+        intervals), kept incrementally: O(1) per edge."""
+        gaps = self._d4_gaps
+        gaps.append((new.b - new.a) % TIMER_MODULUS)  # a forward step: the interval in ticks
+        s = self._stride
+        if len(gaps) < 4 * s:
+            return F.NONE
+        if s == 1:
+            j1, j2, j3, j4 = gaps
+        else:
+            g = list(gaps)
+            j1, j2, j3, j4 = (sum(g[i * s : (i + 1) * s]) for i in range(4))
+        tick = self.tick_s
+        span = (j1 + j2 + j3 + j4) * tick
+        if span <= 0 or j1 + j2 <= 0 or j3 + j4 <= 0:
+            return F.NONE
+        step = self._d4_step
+        w = 4 * step / span
+        if w < self._jitter_min_w:
+            if self._d4_sq:
+                self._d4_sq.clear()
+                self._d4_sum = 0.0
+            return F.NONE
+        d4 = (j4 - 3 * j3 + 3 * j2 - j1) * tick
+        # kinematics: at constant α, t = T(θ) has T⁗ = −15 α³/ω⁷; α from the window's first
+        # and last two spacings (jitter averages out of them), allowed twice over
+        alpha = (2 * step / ((j3 + j4) * tick) - 2 * step / ((j1 + j2) * tick)) / (0.5 * span)
+        w2 = w * w
+        a = abs(alpha)
+        kinematic = self._d4_kinematic * a * a * a / (w2 * w2 * w2 * w)
+        excess = abs(d4) - kinematic
+        if excess < 0.0:
+            excess = 0.0
+        z = excess * excess / ((self._sigma_phi / w) ** 2 + self._tick2_12)
+        window = self._d4_sq
+        window.append(z)
+        self._d4_sum += z
+        if len(window) > self._jitter_n:
+            self._d4_sum -= window.popleft()
+        elif len(window) < self._jitter_n:
+            return F.NONE
+        # mean of (Δ⁴t)² beyond (factor·√70 σ_t)²: timing noise no healthy encoder has
+        return F.EDGE_JITTER if self._d4_sum > self._jitter_limit_sum else F.NONE
 
     def _jitter(self, dyn: WheelBounds) -> int:
         if len(self.unit) < 4:
@@ -261,6 +341,11 @@ class EncoderMonitor:
         elapsed = signed_diff(now, last_t, TIMER_BITS) * self.tick_s
         if elapsed <= 0:
             return False
+        if self._dropped:
+            # held until the next edge (the cause lasts): later the worst-case bounds would
+            # let the wheel have stopped meanwhile, and the flag would end ≈ 20 ms into a
+            # dropout of any length (issue 14)
+            return True
         if self._refs is None:  # how long before the last edge each reference began
             tick = self.tick_s
             self._refs = [
@@ -276,7 +361,8 @@ class EncoderMonitor:
             return False
         stop_s = w0 / decel
         theta = w0 * elapsed - decel * elapsed**2 / 2 if elapsed < stop_s else w0 * stop_s / 2
-        return theta > self._dropout_need
+        self._dropped = theta > self._dropout_need
+        return self._dropped
 
     def _summarise(self) -> None:
         """The window's and the revolution's mean speeds: they change only with an edge."""
