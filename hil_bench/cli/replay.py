@@ -1,4 +1,5 @@
-"""``hil-bench replay``: re-run the ECU on a recorded bus log, scored against the log's truth."""
+"""``hil-bench replay``: re-run the ECU on a recorded bus log, scored against the log's truth
+when it has some (a run's ``bus.blf``), or estimates alone (a main-bus recording of a rig)."""
 
 from __future__ import annotations
 
@@ -69,8 +70,15 @@ def run(args: argparse.Namespace) -> int:
     summary = replay_log(args.log, scenario, args.out)
     rep = summary["replay"]
     print(format_summary(summary, args.out))
-    print(
-        f"  replay    {rep['periods_replayed']} periods, {rep['periods_identical']} identical "
-        f"to the recording ({'identical' if rep['identical'] else 'different'})"
-    )
+    if rep["compared"]:
+        print(
+            f"  replay    {rep['periods_replayed']} periods, {rep['periods_identical']} identical "
+            f"to the recording ({'identical' if rep['identical'] else 'different'})"
+        )
+    else:
+        print(f"  replay    {rep['periods_replayed']} periods computed (ecu.csv)")
+    for note in rep["notes"]:
+        print(f"  note      {note}")
+    for check in summary.get("checks_skipped", ()):
+        print(f"  skipped   {check['name']}: {check['reason']}")
     return 0 if summary["passed"] else 1

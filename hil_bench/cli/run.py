@@ -46,6 +46,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="off | spawn | save | serve-web | connect URL (default off)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line and no summary table")
+    p.add_argument(
+        "--isolate",
+        action="store_true",
+        help="free loopback ports of this run's own instead of the scenario's endpoints "
+        "(tests, parallel runs; third-party tools then cannot find the traffic)",
+    )
 
 
 def scenario_overrides(args: argparse.Namespace) -> list[str]:
@@ -113,7 +119,13 @@ def run(args: argparse.Namespace) -> int:
 
     rerun_mode, rerun_url = parse_rerun(args.rerun)
     check_output_folder(args.out)
-    scenario = load_scenario(args.scenario, scenario_overrides(args))
+    overrides = scenario_overrides(args)
+    scenario = load_scenario(args.scenario, overrides)
+    if args.isolate and scenario.transport.kind != "inproc":
+        from hil_bench.io.ports import isolated_overrides
+
+        moved = isolated_overrides(scenario.to_dict()["transport"])
+        scenario = load_scenario(args.scenario, overrides + moved)
     out = args.out if args.out is not None else Path("runs") / scenario.name
     try:
         summary = run_scenario(

@@ -21,6 +21,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="process killed and restarted halfway (default ecu)",
     )
     p.add_argument(
+        "--isolate",
+        action="store_true",
+        help="free loopback ports of the soak's own instead of the scenario's endpoints "
+        "(tests, parallel soaks; third-party tools then cannot find the traffic)",
+    )
+    p.add_argument(
         "--scenarios",
         type=Path,
         default=Path("scenarios"),
@@ -49,7 +55,13 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = run_soak(
-            args.duration, args.transport, out, args.scenarios, restart=args.restart, mode=args.mode
+            args.duration,
+            args.transport,
+            out,
+            args.scenarios,
+            restart=args.restart,
+            mode=args.mode,
+            isolate=args.isolate,
         )
     except NodeProcessError as exc:
         print(f"hil-bench soak: {exc}", file=sys.stderr)

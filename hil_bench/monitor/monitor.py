@@ -34,7 +34,7 @@ from hil_bench.monitor.outputs import (
     write_junit,
     write_summary,
 )
-from hil_bench.monitor.summary import RunContext, build_summary
+from hil_bench.monitor.summary import RunContext, build_summary, transport_counts
 from hil_bench.monitor.trace import RunTrace
 
 #: Rows per live Rerun batch: 100 control periods (0.1 s at 1 kHz) keep the viewer current at
@@ -175,7 +175,7 @@ class Monitor:
                 log.update(float(t), int(flags))
         context = replace(s.context, ideal_distance_m=ideal, faults=log.records())
         if self.link_stats:
-            stats = sum_link_stats(self.link_stats.values()) | {"injected": self.injected}
+            stats = transport_counts(self.link_stats) | {"injected": self.injected}
             context = replace(context, transport_stats=stats)
         summary = build_summary(context, raw, mu_peak, oracle, theta_true, s.theta_true_at)
         sim_s = float(truth["t_s"][-1]) if len(truth["t_s"]) else 0.0
@@ -257,15 +257,3 @@ class Monitor:
             min_speed_mps=self.setup.observer_min_speed_mps,
         )
         self.rerun.log_columns(t, series)
-
-
-LINK_COUNTS = ("sent", "received", "lost", "corrupt", "duplicates", "reordered")
-
-
-def sum_link_stats(links: Any) -> dict[str, Any]:
-    """Frame counts over the links of a run; the bus load is the busiest link's."""
-    links = list(links)
-    out: dict[str, Any] = {k: sum(int(x.get(k) or 0) for x in links) for k in LINK_COUNTS}
-    loads = [x["bus_load"] for x in links if x.get("bus_load") is not None]
-    out["bus_load"] = max(loads) if loads else None
-    return out

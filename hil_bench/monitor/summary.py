@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_bench.io.frame import COMMAND_FRAMES, SENSOR_FRAMES
 from hil_bench.monitor.checks import evaluate_checks
 from hil_bench.monitor.metrics import mid_stop_window, rmse, stop_metrics, window_mean
 from hil_bench.security.report import unauthenticated_summary
@@ -48,6 +49,73 @@ def _null_timing() -> dict[str, Any]:
         "loop_lateness_ms": dict(null_p),
         "deadline_misses": None,
     }
+
+
+#: The control path's frames (plant -> ECU sensor frames and period markers, ECU -> plant
+#: commands): what ``transport``'s top-level counts count, on every link alike.
+CONTROL_FRAMES = SENSOR_FRAMES + COMMAND_FRAMES
+#: The nodes of ``transport.by_node`` (a node without a link of its own: null).
+NODES = ("plant", "ecu", "monitor")
+
+
+def node_accounting(link: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """One receiving node's view (``transport.by_node.<node>``), from its link's counters.
+
+    ``expected`` = ``received`` + ``lost``: the frames the alive counters say were sent to this
+    node (per frame type in ``by_frame``); ``corrupt`` and ``duplicates`` were dropped (a
+    corrupt frame's gap shows in ``lost`` when the next good one arrives); ``reordered``
+    arrived late and were delivered. ``sent`` / ``sent_by_frame``: what the node itself sent.
+    """
+    if not link:
+        return None
+    got = link.get("received_by_frame") or {}
+    lost = link.get("lost_by_frame") or {}
+    by_frame = {
+        name: {
+            "expected": got.get(name, 0) + lost.get(name, 0),
+            "received": got.get(name, 0),
+            "lost": lost.get(name, 0),
+        }
+        for name in sorted(set(got) | set(lost))
+    }
+    out = {k: int(link.get(k) or 0) for k in ("sent", "received", "lost")}
+    out["expected"] = out["received"] + out["lost"]
+    for k in ("corrupt", "duplicates", "reordered"):
+        out[k] = int(link.get(k) or 0)
+    out["by_frame"] = by_frame
+    out["sent_by_frame"] = dict(link.get("sent_by_frame") or {})
+    return out
+
+
+def transport_counts(links: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
+    """``summary.json.transport``'s counts from each node's link counters (``links``: node ->
+    ``LinkStats.as_dict()`` over the stop, or None).
+
+    The top-level counts mean the same on every link (inproc, Zenoh, CAN): the **control
+    path** — ``sent``: sensor frames, period markers and commands handed to the plant's and the
+    ECU's links; ``received`` / ``lost``: those accepted / found missing by their one receiver
+    (the ECU for sensor frames, the plant for commands), so no frame counts twice;
+    ``corrupt``, ``duplicates``, ``reordered``: what the plant's and the ECU's links rejected or
+    reordered (heartbeats included; the link faults never touch them). ``bus_load``: the
+    busiest link's. Heartbeats and the observation streams (truth, estimates) are in
+    ``by_node`` (:func:`node_accounting`), each receiving node on its own.
+    """
+    control = [links[n] for n in ("plant", "ecu") if links.get(n)]
+
+    def total(key: str) -> int:
+        return sum(int((link.get(key) or {}).get(f, 0)) for link in control for f in CONTROL_FRAMES)
+
+    out: dict[str, Any] = {
+        "sent": total("sent_by_frame"),
+        "received": total("received_by_frame"),
+        "lost": total("lost_by_frame"),
+    }
+    for k in ("corrupt", "duplicates", "reordered"):
+        out[k] = sum(int(link.get(k) or 0) for link in control)
+    loads = [x["bus_load"] for x in control if x.get("bus_load") is not None]
+    out["bus_load"] = max(loads) if loads else None
+    out["by_node"] = {n: node_accounting(links.get(n)) for n in NODES}
+    return out
 
 
 def _null_transport() -> dict[str, Any]:

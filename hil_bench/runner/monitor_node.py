@@ -21,7 +21,8 @@ from typing import Any
 
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import EcuEstimates, EncoderEdge, PeriodEnd, PressureSample, Truth
-from hil_bench.monitor.monitor import Monitor, sum_link_stats
+from hil_bench.monitor.monitor import Monitor
+from hil_bench.monitor.summary import transport_counts
 from hil_bench.runner.assemble import monitor_setup
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
@@ -226,13 +227,14 @@ def _with_stats(
 ) -> Any:
     """Fold the nodes' timing and link counts into the monitor's run context.
 
-    ``transport`` counts the control path (the plant's and the ECU's links); the monitor's
-    best-effort live link is reported apart, in ``transport.observation_live``.
+    ``transport`` counts the control path (the plant's and the ECU's links); each node's own
+    view is in ``transport.by_node``; the monitor's best-effort live link is also reported
+    apart, in ``transport.observation_live``.
     """
     from dataclasses import replace
 
-    links = [s["link"] for s in (plant, ecu) if "link" in s]
-    transport = sum_link_stats(links) | {
+    links = {"plant": plant.get("link"), "ecu": ecu.get("link"), "monitor": monitor_link}
+    transport = transport_counts(links) | {
         "observation_live": {
             k: monitor_link.get(k) for k in ("received", "lost", "corrupt", "duplicates", "resyncs")
         },

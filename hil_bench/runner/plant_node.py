@@ -59,6 +59,9 @@ class PlantNode:
     def run(self) -> list[dict[str, Any]]:
         """Run every stop of the plan; returns each stop's stats."""
         first = self.plan.scenario(self.first_stop)
+        from hil_bench.runner.endpoints import check_no_other_plant
+
+        check_no_other_plant(first)  # a second bench on these endpoints: exit 2, not mixed in
         results = []
         t0 = time.monotonic()
         with open_node_link(first, "plant") as link:

@@ -1,13 +1,13 @@
 """``hil-bench run`` over a link: plant, ECU and monitor as three processes.
 
-The parent writes the resolved scenario (with loopback ports of its own, so parallel runs do
-not meet on the same endpoints or multicast port) into the run folder, starts the monitor,
-the ECU and the plant on it, and supervises them (:mod:`hil_bench.runner.supervisor`): a
-child that fails stops the others within a second, and the error names it and quotes its
-stderr; Ctrl-C stops all of them. The monitor's summary.json is the run's result. A
-``process_restart`` fault of the scenario is carried out here: the ECU is killed (SIGKILL) at
-``start_s`` of the realtime plant's clock and started again at ``end_s``; it rejoins the stop
-in progress by the plant's beacon.
+The parent refuses endpoints another bench already uses (:mod:`hil_bench.runner.endpoints`;
+``--isolate`` moves a run to free ports before it gets here), writes the resolved scenario
+into the run folder, starts the monitor, the ECU and the plant on it, and supervises them
+(:mod:`hil_bench.runner.supervisor`): a child that fails stops the others within a second,
+and the error names it and quotes its stderr; Ctrl-C stops all of them. The monitor's
+summary.json is the run's result. A ``process_restart`` fault of the scenario is carried out
+here: the ECU is killed (SIGKILL) at ``start_s`` of the realtime plant's clock and started
+again at ``end_s``; it rejoins the stop in progress by the plant's beacon.
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ import yaml
 
 from hil_bench.errors import InputError
 from hil_bench.faults.process_faults import ProcessFaultSchedule
-from hil_bench.io.ports import free_port
 from hil_bench.runner.assemble import fault_specs
 from hil_bench.runner.link_setup import read_clock
 from hil_bench.runner.supervisor import (
@@ -36,18 +35,6 @@ from hil_bench.scenario.schema import Scenario
 
 #: Wall-time budget of a run: generous, the plant bounds every wait itself.
 RUN_TIMEOUT_S = 600.0
-
-
-def isolated_transport(transport: dict[str, Any]) -> dict[str, Any]:
-    """The transport section with ports of this run's own (loopback only)."""
-    transport = json.loads(json.dumps(transport))
-    if transport["kind"] == "zenoh" and transport["zenoh"]["mode"] == "peer":
-        endpoint = f"tcp/127.0.0.1:{free_port('tcp')}"
-        transport["zenoh"]["listen"] = [endpoint]
-        transport["zenoh"]["connect"] = [endpoint]
-    elif transport["kind"] == "can" and transport["can"]["interface"] == "udp_multicast":
-        transport["can"]["port"] = free_port("udp")
-    return transport
 
 
 def node_command(node: str, scenario_file: Path, run_dir: Path, *extra: str) -> list[str]:
@@ -70,8 +57,10 @@ def run_processes(
     rerun_mode: str = "off",
     rerun_url: str | None = None,
 ) -> dict[str, Any]:
+    from hil_bench.runner.endpoints import check_endpoints_free
+
+    check_endpoints_free(scenario)
     data = scenario.to_dict()
-    data["transport"] = isolated_transport(data["transport"])
     scenario_file = out / "resolved_scenario.yaml"
     scenario_file.write_text(yaml.safe_dump(data, sort_keys=False))
     for stale in ("plant_stats.json", "ecu_stats.json", "plant_clock_stats.json", "summary.json"):

@@ -28,7 +28,6 @@ from typing import Any
 
 from hil_bench.io.frame import SENSOR_FRAMES
 from hil_bench.runner.plan import Plan
-from hil_bench.runner.processes import isolated_transport
 from hil_bench.runner.supervisor import (
     FAIL_STOP_S,
     STOP_GRACE_S,
@@ -76,20 +75,18 @@ class _Proc(NodeProcess):
         self.samples.append((t_s, rss, fds))
 
 
-def _transport_overrides(transport: str, mode: str, scenario: Path) -> list[str]:
+def _transport_overrides(transport: str, mode: str, scenario: Path, isolate: bool) -> list[str]:
+    """The soak's transport overrides; with ``isolate``, free ports of its own (else the
+    scenario's endpoints, refused if another bench uses them: :mod:`hil_bench.runner.endpoints`)."""
+    from hil_bench.io.ports import isolated_overrides
+    from hil_bench.runner.endpoints import check_endpoints_free
     from hil_bench.scenario.load import load_scenario
 
-    data = load_scenario(scenario, [f"transport.kind={transport}"]).to_dict()["transport"]
-    isolated = isolated_transport(data)
     overrides = [f"transport.kind={transport}", f"transport.mode={mode}"]
-    if transport == "zenoh":
-        z = isolated["zenoh"]
-        overrides += [
-            f"transport.zenoh.listen={json.dumps(z['listen'])}",
-            f"transport.zenoh.connect={json.dumps(z['connect'])}",
-        ]
-    else:
-        overrides.append(f"transport.can.port={isolated['can']['port']}")
+    resolved = load_scenario(scenario, overrides)
+    if isolate:
+        return overrides + isolated_overrides(resolved.to_dict()["transport"])
+    check_endpoints_free(resolved)
     return overrides
 
 
@@ -101,10 +98,11 @@ def run_soak(
     *,
     restart: str = "ecu",
     mode: str = "realtime",
+    isolate: bool = False,
 ) -> dict[str, Any]:
-    out.mkdir(parents=True, exist_ok=True)
     files = [str(scenarios_dir / name) for name in SOAK_SCENARIOS]
-    overrides = _transport_overrides(transport, mode, Path(files[0]))
+    overrides = _transport_overrides(transport, mode, Path(files[0]), isolate)
+    out.mkdir(parents=True, exist_ok=True)
     plan = Plan(
         tuple(files), tuple(overrides), str(out), stops=None, duration_s=duration_s, first_seed=1
     )

@@ -62,6 +62,11 @@ def run_point(task: PointTask) -> PointOutcome:
         start = time.perf_counter()
         try:
             scenario = load_scenario(source, task.overrides)
+            if scenario.transport.kind != "inproc":  # parallel points: free ports each
+                from hil_bench.io.ports import isolated_overrides
+
+                moved = isolated_overrides(scenario.to_dict()["transport"])
+                scenario = load_scenario(source, [*task.overrides, *moved])
             run_scenario(scenario, out, show_progress=False)
         except Exception as exc:  # a point's failure is reported; the other points go on
             last = traceback.format_exception_only(exc)[-1].strip()

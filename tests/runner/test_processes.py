@@ -18,7 +18,9 @@ from hil_bench.cli.main import main
 
 pytestmark = pytest.mark.network
 
-SHORT = ["--set", "duration_s=0.6", "--quiet"]
+#: every run on free ports of its own (--isolate): the default endpoints are tests/runner/
+#: test_endpoints.py's
+SHORT = ["--set", "duration_s=0.6", "--quiet", "--isolate"]
 
 
 @pytest.fixture(scope="module")
@@ -240,7 +242,7 @@ def test_ecu_restart_fault_in_a_realtime_run(tmp_path, scenarios_dir):
     pressure, the new ECU joins the stop in progress and detects the restart."""
     out = tmp_path / "restart"
     main(["run", str(scenarios_dir / "faults_ecu_restart.yaml"), "--out", str(out),
-          "--quiet", "--set", "duration_s=3.0"])  # fmt: skip
+          "--quiet", "--isolate", "--set", "duration_s=3.0"])  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     (fault,) = summary["faults"]
     assert fault["kind"] == "process_restart"
@@ -256,7 +258,7 @@ def test_lockstep_with_link_faults_does_not_wait_for_withheld_frames(tmp_path, s
     import csv
 
     scenario = str(scenarios_dir / "faults_link_frame_loss.yaml")
-    short = ["--set", "duration_s=1.4", "--quiet"]
+    short = ["--set", "duration_s=1.4", "--quiet", "--isolate"]
     ref, out = tmp_path / "inproc", tmp_path / "zenoh"
     main(["run", scenario, "--out", str(ref), *short])
     main(["run", scenario, "--transport", "zenoh", "--mode", "lockstep", "--out", str(out),

@@ -47,6 +47,7 @@ def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
             str(out),
             "--scenarios",
             str(scenarios_dir),
+            "--isolate",
         ]
     )
     print(capsys.readouterr().out)  # the report, kept in the test log

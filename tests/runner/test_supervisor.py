@@ -35,7 +35,8 @@ _TimePanel(play_state="following")
 
 
 def _run_cmd(scenario: Path, out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "hil_bench", "run", str(scenario), "--out", str(out), *extra]
+    return [sys.executable, "-m", "hil_bench", "run", str(scenario), "--out", str(out), "--isolate",
+            *extra]  # fmt: skip
 
 
 def _processes_of(out: Path) -> list[int]:
