@@ -59,7 +59,7 @@ def other_bench(request, tmp_path_factory, scenarios_dir):
     scenario = str(scenarios_dir / "abs_dry_asphalt.yaml")
     out = tmp_path_factory.mktemp(f"other_{transport}")
     common = ["--transport", transport, "--mode", "realtime", "--out", str(out),
-              "--set", "duration_s=600", "--set", "braking.start_s=590"]  # fmt: skip
+              "--set", "duration_s=300", "--set", "braking.start_s=290"]  # fmt: skip
     nodes = []
     for node in ("ecu", "plant"):
         err = (out / f"{node}.err").open("wb")
