@@ -9,7 +9,7 @@ use is refused before any node starts (exit 2), never mixed in:
 
 - Zenoh peer mode: the plant's listen endpoint is already bound (a TCP/UDP bind with
   ``SO_REUSEADDR`` fails only on a live listener, not on a closed connection's TIME_WAIT);
-- CAN, and Zenoh through a router: heartbeats or period markers of another bench seen during
+- CAN, and Zenoh through a router: heartbeats or per-period frames of another bench seen during
   ``PROBE_S`` of listening (the nodes beacon every 20 ms while they wait, and a running plant
   sends a period marker every control period).
 """
@@ -25,8 +25,11 @@ from typing import Any, Literal
 #: How long the start-up probe listens for another bench's frames, s (a waiting node sends a
 #: heartbeat every 20 ms; a running plant a period marker every period).
 PROBE_S = 0.3
-#: Frames that betray a bench on the bus: every node's heartbeat and the plant's period marker.
-BENCH_FRAMES = ("HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor", "PeriodEnd")
+#: Frames that betray a bench on the bus: every node's heartbeat, and what a running plant
+#: sends every period — its pressure sample and its period marker (PeriodClock + PeriodEnd:
+#: one message, rebuilt from both frames).
+PLANT_FRAMES = ("HeartbeatPlant", "PressureSensor", "PeriodClock", "PeriodEnd")
+BENCH_FRAMES = ("HeartbeatEcu", "HeartbeatMonitor", *PLANT_FRAMES)
 
 
 def free_port(kind: Literal["tcp", "udp"] = "tcp", host: str = "127.0.0.1") -> int:

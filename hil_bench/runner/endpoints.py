@@ -7,7 +7,7 @@ on endpoints in use is refused with exit 2 and a message naming them:
 
 - Zenoh peer mode: the plant's ``transport.zenoh.listen`` endpoint is already bound;
 - Zenoh client mode (through a router) and CAN: another bench's heartbeats or period markers
-  are seen within :data:`~hil_bench.io.ports.PROBE_S` of listening.
+  or per-period frames are seen within :data:`~hil_bench.io.ports.PROBE_S` of listening.
 
 The plant process checks again at its own start-up (:func:`check_no_other_plant`), for
 ``hil-bench plant`` started by hand beside a running bench.
@@ -16,7 +16,7 @@ The plant process checks again at its own start-up (:func:`check_no_other_plant`
 from __future__ import annotations
 
 from hil_bench.errors import InputError
-from hil_bench.io.ports import PROBE_S, bench_frames_seen, bound_endpoint
+from hil_bench.io.ports import PLANT_FRAMES, PROBE_S, bench_frames_seen, bound_endpoint
 from hil_bench.runner.link_setup import link_config
 from hil_bench.scenario.schema import Scenario
 
@@ -71,5 +71,6 @@ def check_endpoints_free(
 
 def check_no_other_plant(scenario: Scenario) -> None:
     """The plant's own start-up check: its Zenoh listen endpoint free, or no other plant's
-    heartbeat or period marker on the bus (this bench's ECU and monitor may already be up)."""
-    check_endpoints_free(scenario, frames=("HeartbeatPlant", "PeriodEnd"))
+    heartbeat, pressure sample or period marker on the bus (this bench's ECU and monitor may
+    already be up)."""
+    check_endpoints_free(scenario, frames=PLANT_FRAMES)
