@@ -27,6 +27,9 @@ pytestmark = [
     pytest.mark.skipif(not IN_NETNS, reason="default endpoints: only inside scripts/isolated"),
 ]
 WAIT_S = 60.0
+#: Start-up of the other bench (two processes importing numpy, scipy, numba, cantools): ~20 s
+#: at a load average of 15 on the shared 2-core VM, more at times.
+START_S = 180.0
 SHORT = ["--set", "duration_s=0.4", "--quiet"]
 
 
@@ -70,7 +73,7 @@ def other_bench(request, tmp_path_factory, scenarios_dir):
         )
     ready = _zenoh_listening if transport == "zenoh" else _can_plant_beaconing
     try:
-        deadline = time.monotonic() + WAIT_S
+        deadline = time.monotonic() + START_S
         while not ready():
             for node in nodes:
                 assert node.poll() is None, (out / "plant.err").read_text()
@@ -99,11 +102,10 @@ def test_a_second_bench_on_the_same_endpoints_is_refused(other_bench, tmp_path, 
     soak = tmp_path / "soak"
     assert main(["soak", "--duration", "5", "--transport", transport, "--out", str(soak)]) == 2
     assert "another bench" in capsys.readouterr().err
-    plant = subprocess.run(
-        _hil_bench("plant", scenario, "--transport", transport, "--out", str(tmp_path / "p")),
-        capture_output=True, text=True, timeout=WAIT_S,
-    )  # fmt: skip
-    assert plant.returncode == 2 and "another bench" in plant.stderr
+    # the plant's own check (``hil-bench plant`` started by hand), in process: a subprocess
+    # spends 40-130 s in imports and validation at this VM's load before it gets there
+    assert main(["plant", scenario, "--transport", transport, "--out", str(tmp_path / "p")]) == 2
+    assert "another bench" in capsys.readouterr().err
 
 
 def test_isolated_run_beside_another_bench_is_not_mixed_in(other_bench, tmp_path):
