@@ -9,15 +9,19 @@ HELP = "run the ECU process alone (estimators and ABS) behind a zenoh or can lin
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from hil_bench.cli.keygen import add_key_argument
     from hil_bench.cli.run import add_node_arguments
 
     add_node_arguments(p)
+    add_key_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil_bench.cli.keygen import node_key
     from hil_bench.cli.run import load_node_plan
     from hil_bench.runner.ecu_node import EcuNode
 
-    for stats in EcuNode(load_node_plan(args)).run():
+    plan = load_node_plan(args)
+    for stats in EcuNode(plan, key=node_key(args, plan.scenario(0))).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))
     return 0

@@ -12,9 +12,11 @@ WAIT_FOR_NODES = ("ecu", "monitor")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from hil_bench.cli.keygen import add_key_argument
     from hil_bench.cli.run import add_node_arguments
 
     add_node_arguments(p)
+    add_key_argument(p)
     p.add_argument(
         "--wait-for",
         default="ecu",
@@ -24,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hil_bench.cli.keygen import node_key
     from hil_bench.cli.run import load_node_plan
     from hil_bench.errors import InputError
     from hil_bench.runner.plant_node import PlantNode
@@ -37,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
                 f"comma-separated node names from {', '.join(WAIT_FOR_NODES)}",
                 repr(name),
             )
-    for stats in PlantNode(load_node_plan(args), wait_for, args.first_stop).run():
+    plan = load_node_plan(args)
+    key = node_key(args, plan.scenario(args.first_stop))
+    for stats in PlantNode(plan, wait_for, args.first_stop, key=key).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))
     return 0

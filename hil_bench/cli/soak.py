@@ -26,6 +26,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=Path("scenarios"),
         help="folder with the shipped ABS scenarios",
     )
+    p.add_argument(
+        "--authenticate",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="security.authenticate of every stop (default: the scenarios'; an ephemeral key "
+        "is made for the soak, docs/security.md)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,7 +56,13 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         report = run_soak(
-            args.duration, args.transport, out, args.scenarios, restart=args.restart, mode=args.mode
+            args.duration,
+            args.transport,
+            out,
+            args.scenarios,
+            restart=args.restart,
+            mode=args.mode,
+            authenticate=args.authenticate,
         )
     except NodeProcessError as exc:
         print(f"hil-bench soak: {exc}", file=sys.stderr)

@@ -407,7 +407,12 @@ class FrameDecoder:
     def __init__(self, frame_ids: Iterable[int] | None = None, stats: LinkStats | None = None):
         ids = set(LAYOUTS_BY_ID) if frame_ids is None else set(frame_ids)
         self.stats = stats if stats is not None else LinkStats()
-        self._layouts = {i: LAYOUTS_BY_ID[i] for i in ids if i in LAYOUTS_BY_ID}
+        # frames that carry no message (the SecOC PDUs and report, docs/security.md) are ignored
+        self._layouts = {
+            i: LAYOUTS_BY_ID[i]
+            for i in ids
+            if i in LAYOUTS_BY_ID and LAYOUTS_BY_ID[i].name in _FRAME_MESSAGE
+        }
         self._checks: dict[int, AliveCounterCheck] = {i: AliveCounterCheck() for i in self._layouts}
         self._pending: dict[str, list[float | int]] = {}  # first part of split messages
 

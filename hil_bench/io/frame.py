@@ -13,8 +13,11 @@ SENSOR_FRAMES = (
     "DrumSpeed",
     "PeriodClock",
     "PeriodEnd",
+    "SecurityStatus",  # the plant's SecOC report, sent only when authenticating
 )
-COMMAND_FRAMES = ("BrakeCommand",)
+#: The ECU's control frames to the plant; the SecOC PDUs (docs/security.md) only when
+#: authenticating — the heartbeat's PDU too, so that each Zenoh lane keeps one sender.
+COMMAND_FRAMES = ("BrakeCommand", "BrakeCommandMac", "HeartbeatEcuMac")
 
 #: Data lengths a CAN FD frame can have (ISO 11898-1:2015 DLC table).
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)

@@ -40,8 +40,9 @@ SILENCE_TIMEOUT_S = 30.0
 class _EcuStop:
     """The ECU of one stop and its measurements."""
 
-    def __init__(self, plan: Plan, index: int, link: Any) -> None:
+    def __init__(self, plan: Plan, index: int, link: Any, security: Any = None) -> None:
         scenario = plan.scenario(index)
+        self.security = security  #: EcuSecurity when authenticating
         self.index = index
         self.run_dir: Path = plan.run_dir(index)
         self.realtime = scenario.transport.mode == "realtime"
@@ -50,6 +51,9 @@ class _EcuStop:
         self.period_ns = round(1e9 / scenario.controller.rate_hz)
         self.fault_filter = link_fault_filter(scenario, "commands")
         link.tx_filter = self.fault_filter
+        if security is not None:
+            security.enter_stop(index)
+            link.tx_filter = security.tx(self.fault_filter)
         self.link_events = LinkEvents(link)
         self.link_before = link.stats.as_dict()
         self.record = FrameLog()  # the stop's lossless record of what the ECU sent
@@ -73,6 +77,13 @@ class _EcuStop:
     def _compute(self, period: Period, link: Any) -> None:
         t_start = time.perf_counter_ns()
         self.ecu.link_events = self.link_events()
+        security = self.security
+        if security is not None:
+            security.step = period.end.step  # the freshness of what is sent for this step
+            self.ecu.link_events = {
+                **self.ecu.link_events,
+                "security_rejected": security.new_rejections(),  # the plant's report
+            }
         if self.fault_filter is not None:
             self.fault_filter.t_s = (period.end.step + 1) * self.ecu.setup.control_period_s
         command, estimates = self.ecu.step(
@@ -82,7 +93,7 @@ class _EcuStop:
         if (
             not self.realtime
             and self.fault_filter is not None
-            and self.fault_filter.withheld(("BrakeCommand",))
+            and self.fault_filter.withheld(("BrakeCommand", "BrakeCommandMac"))
         ):
             send_heartbeat(link, "ecu", NodeState.COMMAND_WITHHELD, period.end.step)
         self.compute_ns.append(time.perf_counter_ns() - t_start)
@@ -100,18 +111,27 @@ class _EcuStop:
         }
         if self.fault_filter is not None:
             stats["injected"] = dict(self.fault_filter.injector.counts)
+        if self.security is not None:
+            stats["security"] = self.security.report()
         return stats
 
 
 class EcuNode:
-    def __init__(self, plan: Plan) -> None:
+    def __init__(self, plan: Plan, key: bytes | None = None) -> None:
         self.plan = plan
         self.stops: list[dict[str, Any]] = []
+        self.security: Any | None = None
+        if key is not None:  # authenticating (docs/security.md)
+            from hil_bench.security.node_link import EcuSecurity
+
+            self.security = EcuSecurity(key)
 
     def run(self) -> list[dict[str, Any]]:
         first = self.plan.scenario(0)
         subscribe = (Truth,) if needs_truth(first) else ()
         with open_node_link(first, "ecu", subscribe=subscribe) as link:
+            if self.security is not None:
+                self.security.install(link)
             self._serve(link)
         return self.stops
 
@@ -122,7 +142,10 @@ class EcuNode:
         last_rx = time.monotonic()
         while True:
             now = time.monotonic()
-            if now >= next_beat and (stop is None or stop.steps == 0):
+            # authenticating, the ECU speaks when the plant has announced a stop: every
+            # heartbeat it signs then carries that stop's freshness (docs/security.md)
+            quiet = self.security is not None and announced is None
+            if now >= next_beat and (stop is None or stop.steps == 0) and not quiet:
                 state = NodeState.INACTIVE if announced is None else NodeState.ACTIVE
                 send_heartbeat(link, "ecu", state, announced or 0)
                 next_beat = now + HEARTBEAT_PERIOD_S
@@ -137,7 +160,7 @@ class EcuNode:
                 if msg.state in (NodeState.INACTIVE, NodeState.ACTIVE):
                     if stop is None or stop.index != msg.step:
                         self._finish(stop, link)
-                        stop = _EcuStop(self.plan, msg.step, link)
+                        stop = _EcuStop(self.plan, msg.step, link, self.security)
                     if msg.state == NodeState.INACTIVE:
                         announced = msg.step
                         send_heartbeat(link, "ecu", NodeState.ACTIVE, msg.step)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 import uuid
 from collections.abc import Callable
+from dataclasses import replace
 
 from hil_bench.ecu.inbox import PeriodInbox
 from hil_bench.io.link import open_link
@@ -30,10 +31,17 @@ Exchange = Callable[[SensorFrame, Truth], tuple[float | None, EcuEstimates | Non
 
 
 def run_inproc(assembly: Assembly, monitor: Monitor, progress: Progress | None = None) -> float:
-    """Run the scenario to its end; returns the wall time taken in seconds."""
-    if link_fault_filter(assembly.scenario, "sensors") is None:
+    """Run the scenario to its end; returns the wall time taken in seconds.
+
+    With ``security.authenticate`` on, the frames cross the links too, signed by the ECU and
+    verified by the plant under a key made for this run (one process: it never leaves memory).
+    """
+    from hil_bench.security.policy import authenticates
+
+    authenticate = authenticates(assembly.scenario)
+    if link_fault_filter(assembly.scenario, "sensors") is None and not authenticate:
         return _loop(assembly, monitor, _direct(assembly), progress)
-    return _with_links(assembly, monitor, progress)
+    return _with_links(assembly, monitor, progress, authenticate)
 
 
 def _direct(assembly: Assembly) -> Exchange:
@@ -49,26 +57,55 @@ def _direct(assembly: Assembly) -> Exchange:
     return exchange
 
 
-def _with_links(assembly: Assembly, monitor: Monitor, progress: Progress | None) -> float:
+def _with_links(
+    assembly: Assembly, monitor: Monitor, progress: Progress | None, authenticate: bool = False
+) -> float:
+    from hil_bench.security.node_link import EcuSecurity, PlantSecurity, link_frames
+
     scenario, ecu = assembly.scenario, assembly.ecu
     channel = {"channel": f"inproc-{uuid.uuid4().hex}"}
+    plant_frames = link_frames("plant") if authenticate else {}
+    ecu_frames = link_frames("ecu") if authenticate else {}
     with (
-        open_link("inproc", channel, role="plant") as plant_link,
-        open_link("inproc", channel, role="ecu") as ecu_link,
+        open_link("inproc", channel, role="plant", **plant_frames) as plant_link,
+        open_link("inproc", channel, role="ecu", **ecu_frames) as ecu_link,
     ):
         sensors = link_fault_filter(scenario, "sensors")
         commands = link_fault_filter(scenario, "commands")
         plant_link.tx_filter, ecu_link.tx_filter = sensors, commands
+        plant_sec = ecu_sec = None
+        if authenticate:
+            from hil_bench.security.keys import generate_key
+
+            key = generate_key()
+            plant_sec, ecu_sec = PlantSecurity(key), EcuSecurity(key)
+            plant_sec.install(plant_link)
+            ecu_sec.install(ecu_link)
+            plant_sec.begin_stop(0)
+            ecu_sec.enter_stop(0)
+            plant_link.tx_filter = plant_sec.tx(sensors)
+            ecu_link.tx_filter = ecu_sec.tx(commands)
         events = LinkEvents(ecu_link)
         inbox = PeriodInbox(assembly.ecu_reads_truth)
 
         def exchange(frame: SensorFrame, truth: Truth) -> tuple[float | None, EcuEstimates | None]:
-            sensors.t_s = commands.t_s = truth.t_s
+            for faults in (sensors, commands):
+                if faults is not None:
+                    faults.t_s = truth.t_s
+            if plant_sec is not None:
+                plant_sec.expect_period(frame.period_end.step)
+                plant_sec.t_s = truth.t_s
             plant_link.send(frame)
             estimates = None
             while (msg := ecu_link.recv(0.0)) is not None:
                 for period in inbox.push(msg):
                     ecu.link_events = events()
+                    if ecu_sec is not None:  # as the ECU node does (runner/ecu_node.py)
+                        ecu_sec.step = period.end.step
+                        ecu.link_events = {
+                            **ecu.link_events,
+                            "security_rejected": ecu_sec.new_rejections(),
+                        }
                     cmd, estimates = ecu.step(
                         period.edges, period.pressure, period.drum_speed, period.end,
                         truth if assembly.ecu_reads_truth else None,
@@ -86,9 +123,14 @@ def _with_links(assembly: Assembly, monitor: Monitor, progress: Progress | None)
             "ecu": ecu_link.stats.as_dict(),
         }
         monitor.injected = {
-            "sensors": dict(sensors.injector.counts),
-            "commands": dict(commands.injector.counts),
+            direction: dict(faults.injector.counts)
+            for direction, faults in (("sensors", sensors), ("commands", commands))
+            if faults is not None
         }
+        if plant_sec is not None:
+            plant_sec.end_stop()
+            context = replace(monitor.setup.context, security=plant_sec.report())
+            monitor.setup = replace(monitor.setup, context=context)
     return wall
 
 

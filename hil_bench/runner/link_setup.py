@@ -47,6 +47,14 @@ def link_config(scenario: Scenario, node: str) -> dict[str, Any]:
 
 
 def open_node_link(scenario: Scenario, node: str, **kwargs: Any) -> Link:
+    from hil_bench.security.policy import authenticates
+
+    if authenticates(scenario):  # the SecOC PDUs and the plant's report (docs/security.md)
+        from hil_bench.security.node_link import link_frames
+
+        extra = link_frames(node)
+        kwargs["publish"] = (*kwargs.get("publish", ()), *extra["publish"])
+        kwargs["subscribe"] = (*kwargs.get("subscribe", ()), *extra["subscribe"])
     return open_link(
         scenario.transport.kind,
         link_config(scenario, node),
@@ -123,7 +131,8 @@ class LinkFaultFilter:
         from hil_bench.io.codec import LAYOUTS, frame_names
         from hil_bench.messages import EcuEstimates
 
-        exempt = frame_names((Truth, EcuEstimates, Heartbeat))
+        # the heartbeat's SecOC PDU and the plant's SecOC report travel like heartbeats
+        exempt = frame_names((Truth, EcuEstimates, Heartbeat, "HeartbeatEcuMac", "SecurityStatus"))
         self._exempt = frozenset(LAYOUTS[n].frame_id for n in exempt)
         self.injector = injector
         self.t_s = 0.0

@@ -258,5 +258,7 @@ def _with_stats(
         },
     }
     context = replace(setup.context, timing=timing, transport_stats=transport)
+    if plant.get("security"):  # the plant's SecOC report (docs/security.md)
+        context = replace(context, security=plant["security"])
     extra = {"nodes": {"plant": plant, "ecu": ecu}, "observation": observation}
     return replace(setup, context=context, extra_summary=extra)

@@ -51,10 +51,18 @@ BEACON_PERIODS = 100
 
 
 class PlantNode:
-    def __init__(self, plan: Plan, wait_for: tuple[str, ...], first_stop: int = 0) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        wait_for: tuple[str, ...],
+        first_stop: int = 0,
+        key: bytes | None = None,
+    ) -> None:
         self.plan = plan
         self.wait_for = wait_for
         self.first_stop = first_stop
+        self.key = key  #: the rig key when authenticating (docs/security.md)
+        self.security: Any | None = None
 
     def run(self) -> list[dict[str, Any]]:
         """Run every stop of the plan; returns each stop's stats."""
@@ -63,6 +71,11 @@ class PlantNode:
         t0 = time.monotonic()
         with open_node_link(first, "plant") as link:
             self.link = link
+            if self.key is not None:
+                from hil_bench.security.node_link import PlantSecurity
+
+                self.security = PlantSecurity(self.key)
+                self.security.install(link)
             i = self.first_stop
             while self.plan.more(i, time.monotonic() - t0):
                 results.append(self._stop(i, first if i == self.first_stop else None))
@@ -76,8 +89,11 @@ class PlantNode:
         scenario = scenario or self.plan.scenario(i)
         run_dir = self.plan.run_dir(i)
         run_dir.mkdir(parents=True, exist_ok=True)
-        stop = _Stop(scenario, self.link, i)
+        stop = _Stop(scenario, self.link, i, self.security)
         self.link.tx_filter = stop.fault_filter
+        if self.security is not None:
+            self.security.begin_stop(i)
+            self.link.tx_filter = self.security.tx(stop.fault_filter)
         before = self.link.stats.as_dict()
         self._await_nodes(i)
         record = FrameLog()  # the stop's lossless record of what the plant sent
@@ -111,8 +127,9 @@ class PlantNode:
 class _Stop:
     """One stop: the plant's periods, paced or in lockstep, with their timing."""
 
-    def __init__(self, scenario: Any, link: Any, index: int) -> None:
+    def __init__(self, scenario: Any, link: Any, index: int, security: Any = None) -> None:
         self.index = index
+        self.security = security  #: PlantSecurity when authenticating
         self.link = link
         self.assembly = Assembly.from_scenario(scenario)
         self.mode = scenario.transport.mode
@@ -139,6 +156,9 @@ class _Stop:
         stats["cpu_cores"] = (time.process_time() - cpu0) / wall if wall > 0 else None
         if self.fault_filter is not None:
             stats["injected"] = dict(self.fault_filter.injector.counts)
+        if self.security is not None:
+            self.security.end_stop()
+            stats["security"] = self.security.report()
         return stats
 
     def _take(self, msg: Any, rx_ns: int) -> None:
@@ -161,14 +181,19 @@ class _Stop:
     def _loop(self, clock: PeriodClock | None) -> int:
         a = self.assembly
         plant, faults, link = a.plant, a.sensor_faults, self.link
+        security = self.security
         steps = 0
         for k in range(a.n_steps):
+            if security is not None:
+                security.expect_period(k)
             if clock is not None:
                 clock.wait_until(k + 1, self._poll)
                 self._drain()  # a late period waits for nothing: take what has arrived
             command, self._command = self._command, None
             frame, truth = plant.step(command)
             frame = faults.apply(frame, truth.t_s)
+            if security is not None:
+                security.t_s = truth.t_s  # rejections are dated on plant time
             self.watchdog_periods += frame.period_end.watchdog
             self._sent_ns[k] = time.monotonic_ns()
             if self.fault_filter is not None:
@@ -189,12 +214,12 @@ class _Stop:
     def _await_command(self, k: int) -> None:
         deadline = time.monotonic() + LOCKSTEP_TIMEOUT_S
         stats = self.link.stats
-        corrupt = stats.corrupt
+        corrupt = stats.corrupt + self._rejected()
         while (left := deadline - time.monotonic()) > 0:
             # short slices: a frame the E2E check rejects ends no receive call by itself
             got = self.link.recv_timed(min(left, REJECT_POLL_S))
             if got is None:
-                if self._corrupt_means_lost and stats.corrupt > corrupt:
+                if self._corrupt_means_lost and stats.corrupt + self._rejected() > corrupt:
                     self.lockstep_skipped += 1
                     return
                 continue
@@ -209,10 +234,15 @@ class _Stop:
             ):
                 self.lockstep_skipped += 1
                 return
-            if self._corrupt_means_lost and stats.corrupt > corrupt:
-                self.lockstep_skipped += 1  # rejected by the E2E check: nothing else will come
+            if self._corrupt_means_lost and stats.corrupt + self._rejected() > corrupt:
+                # rejected by the E2E or the SecOC check: nothing else will come
+                self.lockstep_skipped += 1
                 return
         self.lockstep_timeouts += 1
+
+    def _rejected(self) -> int:
+        """Frames the SecOC check rejected so far (0 when not authenticating)."""
+        return 0 if self.security is None else sum(self.security.counts())
 
     def _stats(self, steps: int, wall_s: float, clock: PeriodClock | None) -> dict[str, Any]:
         sim_s = steps * self.period_s

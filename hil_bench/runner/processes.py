@@ -33,6 +33,8 @@ from hil_bench.runner.supervisor import (
     stop_all,
 )
 from hil_bench.scenario.schema import Scenario
+from hil_bench.security.keys import children_key
+from hil_bench.security.policy import authenticates
 
 #: Wall-time budget of a run: generous, the plant bounds every wait itself.
 RUN_TIMEOUT_S = 600.0
@@ -88,16 +90,17 @@ def run_processes(
         for path in (p.stdout_path, p.stderr_path):
             path.unlink(missing_ok=True)
     grace = FAIL_STOP_S
-    try:
-        for p in procs.values():
-            p.start()
-        _supervise(procs, out, ProcessFaultSchedule(fault_specs(scenario)))
-        grace = STOP_GRACE_S
-    except KeyboardInterrupt:
-        grace = STOP_GRACE_S
-        raise
-    finally:
-        stop_all(list(procs.values()), grace)
+    with children_key(out, authenticates(scenario)):  # an ephemeral key per run
+        try:
+            for p in procs.values():
+                p.start()
+            _supervise(procs, out, ProcessFaultSchedule(fault_specs(scenario)))
+            grace = STOP_GRACE_S
+        except KeyboardInterrupt:
+            grace = STOP_GRACE_S
+            raise
+        finally:
+            stop_all(list(procs.values()), grace)
     summary_path = out / "summary.json"
     if not summary_path.exists():
         raise NodeProcessError(f"the monitor wrote no summary; see {procs['monitor'].stderr_path}")

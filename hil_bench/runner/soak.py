@@ -16,6 +16,7 @@ the restart are not counted (a killed process takes its counters with it).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
@@ -36,6 +37,8 @@ from hil_bench.runner.supervisor import (
     NodeProcessError,
     stop_all,
 )
+from hil_bench.security.keys import children_key
+from hil_bench.security.policy import authenticates
 
 #: The roads a soak cycles through.
 SOAK_SCENARIOS = (
@@ -101,10 +104,13 @@ def run_soak(
     *,
     restart: str = "ecu",
     mode: str = "realtime",
+    authenticate: bool | None = None,
 ) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     files = [str(scenarios_dir / name) for name in SOAK_SCENARIOS]
     overrides = _transport_overrides(transport, mode, Path(files[0]))
+    if authenticate is not None:  # security.authenticate of every stop (docs/security.md)
+        overrides.append(f"security.authenticate={str(authenticate).lower()}")
     plan = Plan(
         tuple(files), tuple(overrides), str(out), stops=None, duration_s=duration_s, first_seed=1
     )
@@ -134,6 +140,8 @@ def run_soak(
     restart_at = duration_s / 2 if restart != "none" else None
     restarted_stops: set[int] = set()
     grace = FAIL_STOP_S
+    key = contextlib.ExitStack()  # an ephemeral key per soak, deleted at the end
+    key.enter_context(children_key(out, authenticates(plan.scenario(0))))
     try:
         for p in procs.values():
             p.start()
@@ -163,6 +171,7 @@ def run_soak(
         grace = STOP_GRACE_S
     finally:
         stop_all(list(procs.values()), grace)
+        key.close()
     for p in procs.values():
         p.warm_s = WARMUP_S if warm_s is None else warm_s
     report = _report(out, procs, restarted_stops, duration_s, transport, mode, restart)

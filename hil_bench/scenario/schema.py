@@ -606,6 +606,20 @@ class Transport(Section):
         return self
 
 
+class Security(Section):
+    """Authenticated commands (AUTOSAR SecOC style, docs/security.md)."""
+
+    authenticate: Bool | None = Field(
+        default=None,
+        description="the ECU signs each brake command and its heartbeat (AES-128-CMAC, "
+        "freshness); the plant applies only verified commands. null: on unless every endpoint "
+        "of the link stays on this host (Zenoh on loopback, CAN udp_multicast with hop_limit 0, "
+        "virtual or vcan), i.e. off on loopback runs. Needs a key: hil-bench run and soak make "
+        "one per run; hil-bench plant / ecu read --key-file or HIL_BENCH_KEY_FILE",
+        json_schema_extra={"default": "null (off on loopback runs)"},
+    )
+
+
 # --- checks --------------------------------------------------------------------------------
 
 
@@ -706,6 +720,9 @@ class Scenario(Section):
     controller: Controller = Field(description="what commands the brake")
     ecu: Ecu = Field(default_factory=Ecu, description="ECU estimator parameters")
     transport: Transport = Field(default_factory=Transport, description="links and time")
+    security: Security = Field(
+        default_factory=Security, description="authenticated commands (docs/security.md)"
+    )
     faults: list[AnyFault] = Field(  # type: ignore[valid-type]
         default_factory=list, description="emulated faults (see Faults)"
     )

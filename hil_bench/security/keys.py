@@ -120,3 +120,27 @@ def ephemeral_key_file(run_dir: Path) -> Iterator[dict[str, str]]:
         yield {KEY_ENV: str(path.resolve())}
     finally:
         path.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def children_key(run_dir: Path, enabled: bool) -> Iterator[None]:
+    """``run`` / ``soak``: while the block runs, the node processes they start find an
+    ephemeral key of this run (:func:`ephemeral_key_file`) through ``HIL_BENCH_KEY_FILE``.
+
+    The children inherit the environment, so it is set in this process for the block and
+    restored afterwards (nothing when ``enabled`` is false: the run does not authenticate).
+    """
+    if not enabled:
+        yield
+        return
+    with ephemeral_key_file(run_dir) as env:
+        saved = {name: os.environ.get(name) for name in env}
+        os.environ.update(env)
+        try:
+            yield
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value

@@ -146,18 +146,32 @@ class SecuredReceiver:
             for auth in SECURED_FRAMES
         }
         self._auth: dict[int, dict[int, bytes]] = {auth: {} for auth in SECURED_FRAMES}
-        self._crypto: dict[int, dict[int, bytes]] = {auth: {} for auth in SECURED_FRAMES}
+        #: PDUs waiting for their authentic frame: link -> (bytes, authentic arrivals then)
+        self._crypto: dict[int, dict[int, tuple[bytes, int]]] = {
+            auth: {} for auth in SECURED_FRAMES
+        }
+        self._arrivals = dict.fromkeys(SECURED_FRAMES, 0)  #: authentic frames seen per ID
+        #: the previous stop's verifiers: its late frames are dropped, not counted as attacks
+        self._previous: dict[int, FreshnessVerifier] | None = None
+        self._windows = {auth: windows.get(auth, DEFAULT_WINDOW) for auth in SECURED_FRAMES}
         self._order: dict[int, list[int]] = {auth: [] for auth in SECURED_FRAMES}
         self._reference: dict[int, int | None] = dict.fromkeys(SECURED_FRAMES)
         self.counts = SecurityCounts()
 
     def begin_stop(self, stop: int) -> None:
+        """A new stop: FVs of the stop before are *late* from now on (dropped, counted apart),
+        any other stop's fail the MAC."""
+        self._previous = self._fresh
+        self._fresh = {
+            auth: FreshnessVerifier(stop, self._windows[auth]) for auth in SECURED_FRAMES
+        }
         for auth in SECURED_FRAMES:
-            self._fresh[auth].begin_stop(stop)
             self._auth[auth].clear()
             self._crypto[auth].clear()
             self._order[auth].clear()
             self._reference[auth] = None
+            self._arrivals[auth] = 0
+        self.counts = SecurityCounts()  # each stop reports its own
 
     def expect(self, auth_id: int, counter: int | None) -> None:
         """The freshness counter the receiver expects next for ``auth_id`` (its reference)."""
@@ -177,7 +191,7 @@ class SecuredReceiver:
         _, link, fv_bits, mac = decoded
         pending = self._auth[auth_id].pop(link, None)
         if pending is None:
-            self._crypto[auth_id][link] = bytes(data)
+            self._crypto[auth_id][link] = (bytes(data), self._arrivals[auth_id])
             return []
         self._order[auth_id].remove(link)
         return self._verify(auth_id, pending, fv_bits, mac, t_s)
@@ -185,8 +199,16 @@ class SecuredReceiver:
     def _push_authentic(self, auth_id: int, data: bytes, t_s: float) -> list[Frame]:
         link = alive_counter(data)
         crypto_id, _ = SECURED_FRAMES[auth_id]
-        crypto = self._crypto[auth_id].pop(link, None)
-        if crypto is not None:
+        self._arrivals[auth_id] += 1
+        waiting = self._crypto[auth_id]
+        if waiting:  # a PDU whose frame never came (lost) must not pair with a later one
+            arrivals = self._arrivals[auth_id]
+            for old_link in [n for n, (_, at) in waiting.items() if arrivals - at > MAX_PENDING]:
+                del waiting[old_link]
+                self.counts.orphan_pdus += 1
+        stored = waiting.pop(link, None)
+        if stored is not None:
+            crypto = stored[0]
             decoded = decode_crypto_pdu(crypto_id, crypto)
             assert decoded is not None  # checked when it arrived
             return self._verify(auth_id, data, decoded[2], decoded[3], t_s)
@@ -211,11 +233,26 @@ class SecuredReceiver:
             self.counts.reject(t_s, name, Rejection.FRESHNESS)
             return []
         if not self._mac.verify(auth_id, data, fv, mac[:MAC_BYTES]):
+            if self._is_late(auth_id, data, fv_bits, mac):
+                self.counts.late += 1  # the stop before's, e.g. its last heartbeat
+                return []
             self.counts.reject(t_s, name, Rejection.MAC)
             return []
         fresh.accept(fv)
         self.counts.accepted += 1
         return [Frame(auth_id, data)]
+
+    def _is_late(self, auth_id: int, data: bytes, fv_bits: int, mac: bytes) -> bool:
+        """Whether the frame is a fresh one of the previous stop (sent before the receiver
+        moved on): its MAC verifies with that stop's FV, newer than the latest accepted there."""
+        if self._previous is None:
+            return False
+        fresh = self._previous[auth_id]
+        fv, verdict = fresh.candidate(fv_bits)
+        if verdict is not Freshness.FRESH or not self._mac.verify(auth_id, data, fv, mac):
+            return False
+        fresh.accept(fv)
+        return True
 
     def flush(self, t_s: float) -> None:
         """End of stop: authentic frames still waiting for a PDU count as unauthorised."""

@@ -4,8 +4,8 @@ The router (``router.json5``) listens on TLS endpoints only, requires a client c
 signed by the rig CA (``enable_mtls``) and applies Zenoh 1.x access control with
 ``default_permission: deny``; subjects are the nodes, recognised by their certificate's
 common name (:func:`hil_bench.security.certs.common_name`). The rules come from the DBCs'
-senders and receivers (``hil_bench/io/hil_bench.dbc``, ``hil_bench/security/secoc.dbc``), so
-they follow the frames:
+senders and receivers (``hil_bench/io/hil_bench.dbc``, the SecOC frames included), so they
+follow the frames:
 
 - a node may *put* (ingress to the router) only the keys of the lanes of the frames it sends
   (:data:`hil_bench.io.zenoh_link.LANES`: each lane has one sender) — the plant
@@ -51,12 +51,11 @@ def frame_routes() -> dict[str, dict[str, set[str]]]:
     from hil_bench.io.codec import DBC_PATH
 
     routes = {n: {"sends": set(), "receives": set()} for n in NODES}
-    for dbc in (DBC_PATH, Path(__file__).with_name("secoc.dbc")):
-        for message in cantools.database.load_file(dbc).messages:
-            for sender in message.senders:
-                routes[_DBC_NODES[sender]]["sends"].add(message.name)
-            for receiver in {r for s in message.signals for r in s.receivers}:
-                routes[_DBC_NODES[receiver]]["receives"].add(message.name)
+    for message in cantools.database.load_file(DBC_PATH).messages:
+        for sender in message.senders:
+            routes[_DBC_NODES[sender]]["sends"].add(message.name)
+        for receiver in {r for s in message.signals for r in s.receivers}:
+            routes[_DBC_NODES[receiver]]["receives"].add(message.name)
     return routes
 
 

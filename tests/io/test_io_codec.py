@@ -81,9 +81,10 @@ def test_ids_give_commands_priority_and_truth_last():
     ids = {msg.name: msg.frame_id for msg in DATABASE.messages}
     assert len(set(ids.values())) == len(ids) and max(ids.values()) < 0x800
     sensors = ["EncoderEdge", "EncoderEdgesFD", "PressureSensor", "DrumSpeed"]
-    period = ["PeriodClock", "PeriodEnd"]
-    heartbeats = ["HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor"]
-    tiers = [["BrakeCommand"], sensors, period, heartbeats, ["EcuEstimatesA", "EcuEstimatesB"]]
+    period = ["PeriodClock", "PeriodEnd", "SecurityStatus"]  # the plant's SecOC report last
+    heartbeats = ["HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor", "HeartbeatEcuMac"]
+    command = ["BrakeCommand", "BrakeCommandMac"]  # its SecOC PDU right behind it
+    tiers = [command, sensors, period, heartbeats, ["EcuEstimatesA", "EcuEstimatesB"]]
     tiers.append(["TruthA", "TruthB"])
     assert sorted(ids) == sorted(n for tier in tiers for n in tier)
     for higher, lower in itertools.pairwise(tiers):

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cantools
 import pytest
 
-from hil_bench.io.codec import LAYOUTS, FrameEncoder
+from hil_bench.io.codec import DBC_PATH, LAYOUTS, FrameEncoder
 from hil_bench.io.e2e import frame_crc
 from hil_bench.io.frame import Frame
 from hil_bench.io.heartbeat import Heartbeat
@@ -24,7 +22,7 @@ from hil_bench.security.secured_pdu import (
     freshness_floor,
 )
 
-SECOC_DBC = Path(__file__).resolve().parents[2] / "hil_bench" / "security" / "secoc.dbc"
+SECOC_DBC = DBC_PATH  # the SecOC frames are hil_bench.dbc's
 KEY = bytes(range(16))
 
 
@@ -55,7 +53,7 @@ def test_the_cryptographic_pdus_are_the_dbcs_and_follow_their_authentic_frames()
         message = db.get_message_by_frame_id(crypto_id)
         assert message.name == name and message.length == 8
         assert name == LAYOUTS_NAME[auth_id] + "Mac"
-        assert crypto_id not in {layout.frame_id for layout in LAYOUTS.values()}
+        assert LAYOUTS[name].frame_id == crypto_id  # one DBC: the codec knows the frame
     sender = SecuredSender(KEY)
     auth = _commands(1, first_step=41)[0]
     crypto = sender.protect(auth, floor=42)
