@@ -5,8 +5,9 @@
 #       --host 127.0.0.1 --listen tls/0.0.0.0:7447 --connect tls/zenoh-router:7447
 #   mkdir -p secrets && hil-bench keygen --out secrets/rig.key
 # Each service mounts the CA, its own certificate, its own private key and its own Zenoh
-# configuration, read-only, and nothing of the others. Without Docker, the same services run
-# as plain processes: see docs/deployment.md.
+# configuration, read-only, and nothing of the others. The brake commands are authenticated
+# (security.authenticate, SecOC-style, docs/security.md) with the rig key of secrets/rig.key.
+# Without Docker, the same services run as plain processes: see docs/deployment.md.
 name: hil-bench
 
 x-node: &node
@@ -52,6 +53,8 @@ services:
       - transport.zenoh.mode=client
       - --set
       - transport.zenoh.connect=[tls/zenoh-router:7447]
+      - --set
+      - security.authenticate=true
       - --out
       - runs/compose
       - --rerun
@@ -80,6 +83,8 @@ services:
       - transport.zenoh.mode=client
       - --set
       - transport.zenoh.connect=[tls/zenoh-router:7447]
+      - --set
+      - security.authenticate=true
       - --out
       - runs/compose
 
@@ -104,6 +109,8 @@ services:
       - transport.zenoh.mode=client
       - --set
       - transport.zenoh.connect=[tls/zenoh-router:7447]
+      - --set
+      - security.authenticate=true
       - --out
       - runs/compose
       - --wait-for

@@ -10,7 +10,12 @@ the link codec — it times:
 - ``ecu_secure``: the ECU's work per period (freshness, MAC, cryptographic PDU, E2E CRC);
 - ``plant_verify``: the plant's work per period (pair, rebuild the freshness value, verify).
 
-The sum of the last two is what security adds to one control period. Medians over
+The sum of the last two is what security adds to one control period. And in the node path
+(:mod:`hil_bench.security.node_link`, as ``hil-bench plant`` / ``ecu`` run it), over a pair of
+real inproc links: ``node_ecu_send`` the ECU's ``link.send(BrakeCommand)`` with the signing
+stage minus without it, ``node_plant_recv`` the plant's receive of one command with the
+SecOC check minus without it; their sum ``node_per_period`` is what authentication costs a
+period in the nodes, link machinery included. Medians over
 ``repeats`` passes; ``hil-bench bench security`` (once registered) or
 ``python -m hil_bench.bench.security`` prints it.
 """
@@ -98,6 +103,7 @@ def run_security_bench(repeats: int = 5) -> dict:
         accepted.append(receiver.counts.accepted)
 
     result: dict = {"benchmark": "security", "frames": N_FRAMES, "repeats": repeats}
+    result |= _node_path(key, repeats)
     for name, run in (
         ("mac_generate", generate),
         ("mac_verify", verify),
@@ -115,6 +121,71 @@ def run_security_bench(repeats: int = 5) -> dict:
     return result
 
 
+def _node_path(key: bytes, repeats: int) -> dict[str, float]:
+    """µs per period the node path adds: signed send and verified receive, over inproc links."""
+    commands = [
+        BrakeCommand(step=k, pressure_cmd_bar=round(0.01 * (k % 9000), 2)) for k in range(N_FRAMES)
+    ]
+    out: dict[str, float] = {}
+    for secured in (False, True):
+        tag = "secured" if secured else "plain"
+        sends, recvs = _time_links(key, secured, commands, repeats)
+        for side, times in (("ecu_send", sends), ("plant_recv", recvs)):
+            out[f"us_node_{side}_{tag}"] = statistics.median(times)
+            out[f"us_node_{side}_{tag}_min"] = min(times)
+    for suffix in ("", "_min"):
+        for side in ("ecu_send", "plant_recv"):
+            out[f"us_node_{side}{suffix}"] = (
+                out[f"us_node_{side}_secured{suffix}"] - out[f"us_node_{side}_plain{suffix}"]
+            )
+        out[f"us_node_per_period{suffix}"] = (
+            out[f"us_node_ecu_send{suffix}"] + out[f"us_node_plant_recv{suffix}"]
+        )
+    return out
+
+
+def _time_links(
+    key: bytes, secured: bool, commands: list[BrakeCommand], repeats: int
+) -> tuple[list[float], list[float]]:
+    """µs per command of ``repeats`` passes: the ECU's send, then the plant's receive."""
+    import uuid
+
+    from hil_bench.io.link import open_link
+    from hil_bench.security.node_link import EcuSecurity, PlantSecurity, link_frames
+
+    channel = {"channel": f"bench-{uuid.uuid4().hex}"}
+    extra = (link_frames("plant"), link_frames("ecu")) if secured else ({}, {})
+    ecu_sec, plant_sec = EcuSecurity(key), PlantSecurity(key)
+    sends: list[float] = []
+    recvs: list[float] = []
+    with (
+        open_link("inproc", channel, role="plant", **extra[0]) as plant_link,
+        open_link("inproc", channel, role="ecu", **extra[1]) as ecu_link,
+    ):
+        if secured:
+            ecu_sec.install(ecu_link)
+            plant_sec.install(plant_link)
+            ecu_link.tx_filter = ecu_sec.tx(None)
+        for stop in range(repeats):
+            ecu_sec.enter_stop(stop)
+            plant_sec.begin_stop(stop)
+            t0 = time.perf_counter_ns()
+            for k, command in enumerate(commands):
+                ecu_sec.step = k
+                ecu_link.send(command)
+            t1 = time.perf_counter_ns()
+            received = 0
+            for k in range(len(commands)):
+                plant_sec.expect_period(k)
+                received += plant_link.recv(0.0) is not None
+            t2 = time.perf_counter_ns()
+            if received != len(commands):
+                raise AssertionError(f"the plant received {received} of {len(commands)}")
+            sends.append((t1 - t0) / len(commands) / 1e3)
+            recvs.append((t2 - t1) / len(commands) / 1e3)
+    return sends, recvs
+
+
 _ROWS = (
     ("mac_generate", "AES-128-CMAC generate"),
     ("mac_verify", "AES-128-CMAC verify"),
@@ -122,6 +193,9 @@ _ROWS = (
     ("ecu_secure", "ECU: secure one command"),
     ("plant_verify", "plant: pair and verify"),
     ("per_period", "per control period"),
+    ("node_ecu_send", "node: ECU send, + signing"),
+    ("node_plant_recv", "node: plant recv, + check"),
+    ("node_per_period", "node path per period"),
 )
 
 
@@ -132,6 +206,8 @@ def format_result(r: dict) -> str:
     for key, label in _ROWS:
         lines.append(f"  {label:<28} {r[f'us_{key}']:18.2f} {r[f'us_{key}_min']:6.2f}")
     lines.append(f"  median per period: {100 * r['budget_fraction']:.2f} % of the 1 ms period")
+    node = r["us_node_per_period"] / CONTROL_PERIOD_US
+    lines.append(f"  node path per period: {100 * node:.2f} % of the 1 ms period")
     return "\n".join(lines)
 
 

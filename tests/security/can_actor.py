@@ -2,8 +2,11 @@
 
 ``python can_actor.py PORT ecu FIRST N``: the ECU side — N secured BrakeCommands for steps
 FIRST.. (each followed by its cryptographic PDU), the key from ``HIL_BENCH_KEY_FILE``.
-``python can_actor.py PORT ATTACK LOG N``, the attacker, who has the bus but not the key and
-read LOG (a candump .log of the traffic so far, python-can's format):
+``python can_actor.py PORT ATTACK LOG N [AHEAD]``, the attacker, who has the bus but not the
+key and read LOG (a candump .log of the traffic so far, python-can's format); AHEAD (default 0)
+puts forged freshness values that many counts past the last recorded one — against a live ECU,
+whose stream has moved on while the attacker prepared, so that the forgery is fresh and only
+its MAC can give it away:
 
 - ``replay``: sends the recorded frames again, as recorded;
 - ``forge``: N BrakeCommands of full pressure for the next steps, each with a cryptographic PDU
@@ -67,7 +70,7 @@ def _last_pair(frames: list[Frame]) -> tuple[Frame, Frame]:
     return commands[-1], macs[-1]
 
 
-def _attack(bus: can.BusABC, attack: str, log: str, n: int) -> int:
+def _attack(bus: can.BusABC, attack: str, log: str, n: int, ahead: int = 0) -> int:
     recorded = _recorded(log)
     if attack == "replay":
         _send(bus, recorded)
@@ -84,13 +87,15 @@ def _attack(bus: can.BusABC, attack: str, log: str, n: int) -> int:
             flipped[i % 4] ^= 1 << (i % 8)
             tag = bytes(flipped)
         else:
-            (auth,) = enc.encode(BrakeCommand(step=step + i, pressure_cmd_bar=150.0))
+            (auth,) = enc.encode(BrakeCommand(step=step + ahead + i, pressure_cmd_bar=150.0))
             tag = os.urandom(4)
         frames.append(auth)
         if attack != "unsigned":
             link = auth.data[1] & 0x0F
             frames.append(
-                Frame(MAC_ID, encode_crypto_pdu(MAC_ID, counter + i, link, fv_bits + i, tag))
+                Frame(
+                    MAC_ID, encode_crypto_pdu(MAC_ID, counter + i, link, fv_bits + ahead + i, tag)
+                )
             )
     assert all(f.data[0] == frame_crc(f.frame_id, f.data) for f in frames)  # a careful forger
     _send(bus, frames)
@@ -104,6 +109,6 @@ if __name__ == "__main__":
         if role == "ecu":
             sent = _ecu(bus, int(args[0]), int(args[1]))
         else:
-            sent = _attack(bus, role, args[0], int(args[1]))
+            sent = _attack(bus, role, args[0], *map(int, args[1:]))
         time.sleep(0.1)
     print(f"sent {sent}", flush=True)

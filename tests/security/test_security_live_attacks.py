@@ -1,0 +1,202 @@
+"""Attacks on the live nodes: ``hil-bench run`` (plant, ECU, monitor as processes, lockstep over
+CAN udp_multicast with hop_limit 0, authentication on, an ephemeral key of the run) while an
+attacker process on the same bus, without the key, replays, forges or bit-flips brake commands.
+
+Each attack: the stop goes on and ends safely — the wheel locks no longer than in the clean
+run —, every attempt is rejected by the plant's SecOC check and counted in
+``summary.json.security`` with its plant time, after the attack began; nothing forged is
+applied (the forged commands ask for full pressure). A rogue ECU with another key is refused
+altogether: the plant's watchdog holds the safe pressure, so the brake is never applied.
+Inside ``scripts/isolated``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import pytest
+import yaml
+
+from hil_bench.cli.main import main
+from hil_bench.security.keys import KEY_ENV, write_key_file
+
+pytestmark = [pytest.mark.network, pytest.mark.multicast]
+
+ACTOR = Path(__file__).with_name("can_actor.py")
+COMMAND_ID, MAC_ID, PERIOD_END_ID = 0x080, 0x081, 0x121
+PERIOD_S = 1e-3
+#: Commands recorded before the attack (after the brake onset at 0.2 s).
+RECORDED = 30
+#: Forged frames are put this many periods ahead of the recorded stream: fresh, within the
+#: plant's acceptance window (1024), so only the MAC can give them away.
+AHEAD = 300
+SECURE = ["--set", "security.authenticate=true", "--quiet"]
+#: Bound of every wait: generous, a crowded CI machine starts a node in tens of seconds.
+TIMEOUT_S = 300.0
+
+
+def _run_cmd(scenario: Path, out: Path, *extra: str) -> list[str]:
+    return [
+        sys.executable, "-m", "hil_bench", "run", str(scenario), "--transport", "can",
+        "--mode", "lockstep", "--out", str(out), *SECURE, *extra,
+    ]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def clean_run(tmp_path_factory, scenarios_dir) -> dict:
+    """The stop without an attack (fast inproc, authenticated: the same bits as lockstep)."""
+    out = tmp_path_factory.mktemp("clean")
+    main(["run", str(scenarios_dir / "abs_dry_asphalt.yaml"), "--out", str(out), *SECURE])
+    return json.loads((out / "summary.json").read_text())
+
+
+def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float = TIMEOUT_S) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        assert proc.poll() is None, "the run ended before it started"
+        assert time.monotonic() < deadline, f"no {path.name}"
+        time.sleep(0.02)
+
+
+def _record_commands(port: int, log: Path, n: int, after_step: int) -> int:
+    """Tap the bus, write ``n`` command pairs after ``after_step`` to a candump log; returns
+    the plant step (period) last seen, i.e. the plant's clock when the attack starts."""
+    filters = [{"can_id": i, "can_mask": 0x7FF} for i in (COMMAND_ID, MAC_ID, PERIOD_END_ID)]
+    bus = can.Bus(
+        interface="udp_multicast", channel="239.74.163.2", port=port, hop_limit=0, fd=True,
+        can_filters=filters, ignore_config=True,
+    )  # fmt: skip
+    writer = can.Logger(str(log))
+    step, pairs = -1, 0
+    deadline = time.monotonic() + TIMEOUT_S
+    try:
+        while pairs < n and time.monotonic() < deadline:
+            msg = bus.recv(0.1)
+            if msg is None:
+                continue
+            if msg.arbitration_id == PERIOD_END_ID:
+                step = int.from_bytes(bytes(msg.data)[2:6], "little")
+            elif step >= after_step:
+                writer(msg)
+                pairs += msg.arbitration_id == MAC_ID
+    finally:
+        writer.stop()
+        bus.shutdown()
+    assert pairs == n, f"recorded {pairs} of {n} command pairs"
+    return step
+
+
+def _attacked_run(scenario: Path, out: Path, attack: str, n: int) -> tuple[dict, float]:
+    """The run with one attack on its bus; returns its summary and the attack's plant time."""
+    out.mkdir()
+    proc = subprocess.Popen(_run_cmd(scenario, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _wait_for(out / "resolved_scenario.yaml", proc)
+        port = yaml.safe_load((out / "resolved_scenario.yaml").read_text())["transport"]["can"][
+            "port"
+        ]
+        log = out.parent / f"{attack}.log"  # the attacker's copy, outside the run folder
+        step = _record_commands(port, log, RECORDED, after_step=250)
+        attack_s = (step + 1) * PERIOD_S
+        env = {**os.environ, KEY_ENV: ""}  # the attacker has the bus, not the key
+        actor = subprocess.run(
+            [sys.executable, str(ACTOR), str(port), attack, str(log), str(n), str(AHEAD)],
+            capture_output=True, text=True, env=env, timeout=TIMEOUT_S,
+        )  # fmt: skip
+        assert actor.returncode == 0, actor.stderr
+        _, err = proc.communicate(timeout=TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode in (0, 1), err.decode()  # 1: a check failed, the summary says which
+    assert not (out / ".secoc.key").exists()  # the run's key is gone with the run
+    return json.loads((out / "summary.json").read_text()), attack_s
+
+
+@pytest.mark.parametrize(
+    ("attack", "n", "reason", "at_least"),
+    [
+        ("replay", 0, "freshness", RECORDED),  # every recorded command, again
+        ("forge", 20, "mac", 20),  # full pressure, fresh freshness values, random MACs
+        ("bitflip", 20, "mac", 20),  # the last recorded pair, freshness advanced, a MAC bit off
+    ],
+)
+def test_an_attack_on_the_live_plant_is_rejected_counted_and_safe(
+    attack, n, reason, at_least, clean_run, scenarios_dir, tmp_path
+):
+    summary, attack_s = _attacked_run(
+        scenarios_dir / "abs_dry_asphalt.yaml", tmp_path / "run", attack, n
+    )
+    security = summary["security"]
+    assert security["commands_authenticated"] is True and security["node"] == "plant"
+    assert security["rejected"][reason] >= at_least
+    # an attack frame can at most displace a genuine one (same message link): the others stay 0
+    assert sum(security["rejected"].values()) <= at_least + 2
+    assert security["first_rejected_s"] >= attack_s - 0.01
+    attempts = [a for a in security["attempts"] if a["reason"] == reason]
+    assert len(attempts) >= at_least and all(a["frame"] == "BrakeCommand" for a in attempts)
+    assert all(a["t_s"] >= attack_s - 0.01 for a in security["attempts"])
+    # the stop went on and ended safely: no wheel lock caused by the attack, nothing forged
+    assert summary["stop"]["stopped"] is True
+    assert summary["stop"]["wheel_lock_s"] <= clean_run["stop"]["wheel_lock_s"] + 0.005
+    ecu_seen = summary["nodes"]["ecu"]["security"]["plant_report"]
+    assert ecu_seen[reason] >= 1  # the ECU heard the plant's report (SecurityStatus frame)
+
+
+def test_a_rogue_ecu_with_another_key_is_refused_and_the_watchdog_holds(scenarios_dir, tmp_path):
+    """Plant and monitor with the rig key, an ECU with another: every command is rejected by
+    its MAC, so the plant behaves as with no ECU — the watchdog's safe pressure, no braking."""
+    scenario = scenarios_dir / "abs_dry_asphalt.yaml"
+    rig_key, rogue_key = tmp_path / "rig.key", tmp_path / "rogue.key"
+    write_key_file(rig_key)
+    write_key_file(rogue_key)
+    out = tmp_path / "run"
+    out.mkdir()
+    port = _free_udp_port()
+    sets = [
+        "--set", "security.authenticate=true", "--set", "duration_s=0.5",
+        "--set", "transport.kind=can", "--set", "transport.mode=lockstep",
+        "--set", f"transport.can.port={port}",
+    ]  # fmt: skip
+    node = [sys.executable, "-m", "hil_bench"]
+    procs = [
+        subprocess.Popen([*node, "monitor", str(scenario), "--out", str(out), *sets]),
+        subprocess.Popen(
+            [*node, "ecu", str(scenario), "--out", str(out), *sets, "--key-file", str(rogue_key)]
+        ),
+        subprocess.Popen(
+            [*node, "plant", str(scenario), "--out", str(out), *sets, "--wait-for", "monitor"],
+            env={**os.environ, KEY_ENV: str(rig_key)},
+        ),
+    ]
+    try:
+        assert procs[2].wait(timeout=TIMEOUT_S) == 0
+        procs[0].wait(timeout=TIMEOUT_S)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+    summary = json.loads((out / "summary.json").read_text())
+    security = summary["security"]
+    steps = summary["steps"]
+    # every command of the stop (the ECU's start-up heartbeats too) failed its MAC
+    assert security["by_frame"]["BrakeCommand"]["mac"] >= steps - 2
+    assert security["rejected"]["freshness"] == 0
+    assert summary["nodes"]["plant"]["watchdog_periods"] >= steps - 25  # 20 ms to take over
+    truth = (out / "truth.csv").read_text().splitlines()
+    pressure = [float(row.split(",")[7]) for row in truth[1:]]
+    assert max(pressure) == 0.0  # no forged (nor any) command reached the brake
+
+
+def _free_udp_port() -> int:
+    from hil_bench.io.ports import free_port
+
+    return free_port("udp")
