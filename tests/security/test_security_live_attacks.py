@@ -136,12 +136,13 @@ def test_an_attack_on_the_live_plant_is_rejected_counted_and_safe(
     )
     security = summary["security"]
     assert security["commands_authenticated"] is True and security["node"] == "plant"
-    assert security["rejected"][reason] >= at_least
-    # an attack frame can at most displace a genuine one (same message link): the others stay 0
-    assert sum(security["rejected"].values()) <= at_least + 2
+    # an attack frame that lands between a genuine command and its PDU (same message link)
+    # displaces it: then that pair counts as mac + unauthorised instead — rare, allowed twice
+    assert security["rejected"][reason] >= at_least - 2
+    assert at_least <= sum(security["rejected"].values()) <= at_least + 4
     assert security["first_rejected_s"] >= attack_s - 0.01
     attempts = [a for a in security["attempts"] if a["reason"] == reason]
-    assert len(attempts) >= at_least and all(a["frame"] == "BrakeCommand" for a in attempts)
+    assert len(attempts) >= at_least - 2 and all(a["frame"] == "BrakeCommand" for a in attempts)
     assert all(a["t_s"] >= attack_s - 0.01 for a in security["attempts"])
     # the stop went on and ended safely: no wheel lock caused by the attack, nothing forged
     assert summary["stop"]["stopped"] is True
@@ -152,7 +153,12 @@ def test_an_attack_on_the_live_plant_is_rejected_counted_and_safe(
 
 def test_a_rogue_ecu_with_another_key_is_refused_and_the_watchdog_holds(scenarios_dir, tmp_path):
     """Plant and monitor with the rig key, an ECU with another: every command is rejected by
-    its MAC, so the plant behaves as with no ECU — the watchdog's safe pressure, no braking."""
+    its MAC, so the plant behaves as with no ECU — the watchdog's safe pressure, no braking.
+
+    Realtime: the plant cannot wait for an ECU whose heartbeats it rejects (lockstep would
+    refuse to start the stop: no valid ECU heartbeat), so it runs paced by the clock and the
+    rogue ECU joins by the plant's beacon, as a restarted ECU does.
+    """
     scenario = scenarios_dir / "abs_dry_asphalt.yaml"
     rig_key, rogue_key = tmp_path / "rig.key", tmp_path / "rogue.key"
     write_key_file(rig_key)
@@ -161,8 +167,8 @@ def test_a_rogue_ecu_with_another_key_is_refused_and_the_watchdog_holds(scenario
     out.mkdir()
     port = _free_udp_port()
     sets = [
-        "--set", "security.authenticate=true", "--set", "duration_s=0.5",
-        "--set", "transport.kind=can", "--set", "transport.mode=lockstep",
+        "--set", "security.authenticate=true", "--set", "duration_s=0.6",
+        "--set", "transport.kind=can", "--set", "transport.mode=realtime",
         "--set", f"transport.can.port={port}",
     ]  # fmt: skip
     node = [sys.executable, "-m", "hil_bench"]
@@ -186,11 +192,11 @@ def test_a_rogue_ecu_with_another_key_is_refused_and_the_watchdog_holds(scenario
             p.wait()
     summary = json.loads((out / "summary.json").read_text())
     security = summary["security"]
-    steps = summary["steps"]
-    # every command of the stop (the ECU's start-up heartbeats too) failed its MAC
-    assert security["by_frame"]["BrakeCommand"]["mac"] >= steps - 2
+    assert security["accepted"] == 0
+    assert security["by_frame"]["BrakeCommand"]["mac"] >= 50  # what the rogue ECU sent
     assert security["rejected"]["freshness"] == 0
-    assert summary["nodes"]["plant"]["watchdog_periods"] >= steps - 25  # 20 ms to take over
+    assert security["first_rejected_s"] is not None
+    assert summary["nodes"]["plant"]["watchdog_periods"] >= summary["steps"] - 25  # after 20 ms
     truth = (out / "truth.csv").read_text().splitlines()
     pressure = [float(row.split(",")[7]) for row in truth[1:]]
     assert max(pressure) == 0.0  # no forged (nor any) command reached the brake

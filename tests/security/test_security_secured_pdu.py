@@ -193,3 +193,26 @@ def test_heartbeats_and_commands_survive_a_long_start_and_an_ecu_restart():
         period(k, restarted, k - 1)
     assert len(released) == 1500 + 2 * 300 + 2 * 100
     assert sum(rx.counts.rejected.values()) == 0
+
+
+def test_a_late_frame_of_the_previous_stop_is_dropped_not_counted_as_an_attack():
+    sender = SecuredSender(KEY, stop=0)
+    rx = SecuredReceiver(KEY, stop=0)
+    assert len(_deliver(rx, _secure(sender, _commands(5)))) == 5
+    last = _secure(sender, _commands(1, first_step=5))  # sent in stop 0, arrives after the switch
+    rx.begin_stop(1)
+    assert _deliver(rx, last) == []
+    assert rx.counts.late == 1 and sum(rx.counts.rejected.values()) == 0
+    assert _deliver(rx, last) == []  # the same again is no longer fresh in stop 0: an attack
+    assert rx.counts.rejected[Rejection.MAC] == 1
+
+
+def test_a_pdu_whose_frame_was_lost_never_pairs_with_a_later_frame():
+    frames = _secure(SecuredSender(KEY), _commands(40))
+    lost = frames[2 * 3]  # command 3 lost on the wire, its PDU arrives
+    stream = [f for f in frames if f is not lost]
+    rx = SecuredReceiver(KEY)
+    released = _deliver(rx, stream)
+    # command 19 has command 3's message link (16 counts on): it still verifies with its own PDU
+    assert len(released) == 39 and sum(rx.counts.rejected.values()) == 0
+    assert rx.counts.orphan_pdus == 1
