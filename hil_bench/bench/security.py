@@ -15,7 +15,8 @@ The sum of the last two is what security adds to one control period. And in the 
 real inproc links: ``node_ecu_send`` the ECU's ``link.send(BrakeCommand)`` with the signing
 stage minus without it, ``node_plant_recv`` the plant's receive of one command with the
 SecOC check minus without it; their sum ``node_per_period`` is what authentication costs a
-period in the nodes, link machinery included. Medians over
+period in the nodes, link machinery included (wall time, and ``_cpu``: the process's CPU
+time, which a crowded machine inflates far less). Medians over
 ``repeats`` passes; ``hil-bench bench security`` (once registered) or
 ``python -m hil_bench.bench.security`` prints it.
 """
@@ -130,10 +131,12 @@ def _node_path(key: bytes, repeats: int) -> dict[str, float]:
     for secured in (False, True):
         tag = "secured" if secured else "plain"
         sends, recvs = _time_links(key, secured, commands, repeats)
-        for side, times in (("ecu_send", sends), ("plant_recv", recvs)):
+        cpu_sends, cpu_recvs = _time_links(key, secured, commands, repeats, time.process_time_ns)
+        for side, times, cpu in (("ecu_send", sends, cpu_sends), ("plant_recv", recvs, cpu_recvs)):
             out[f"us_node_{side}_{tag}"] = statistics.median(times)
             out[f"us_node_{side}_{tag}_min"] = min(times)
-    for suffix in ("", "_min"):
+            out[f"us_node_{side}_{tag}_cpu"] = statistics.median(cpu)
+    for suffix in ("", "_min", "_cpu"):
         for side in ("ecu_send", "plant_recv"):
             out[f"us_node_{side}{suffix}"] = (
                 out[f"us_node_{side}_secured{suffix}"] - out[f"us_node_{side}_plain{suffix}"]
@@ -145,7 +148,11 @@ def _node_path(key: bytes, repeats: int) -> dict[str, float]:
 
 
 def _time_links(
-    key: bytes, secured: bool, commands: list[BrakeCommand], repeats: int
+    key: bytes,
+    secured: bool,
+    commands: list[BrakeCommand],
+    repeats: int,
+    clock: Callable[[], int] = time.perf_counter_ns,
 ) -> tuple[list[float], list[float]]:
     """µs per command of ``repeats`` passes: the ECU's send, then the plant's receive."""
     import uuid
@@ -169,16 +176,16 @@ def _time_links(
         for stop in range(repeats):
             ecu_sec.enter_stop(stop)
             plant_sec.begin_stop(stop)
-            t0 = time.perf_counter_ns()
+            t0 = clock()
             for k, command in enumerate(commands):
                 ecu_sec.step = k
                 ecu_link.send(command)
-            t1 = time.perf_counter_ns()
+            t1 = clock()
             received = 0
             for k in range(len(commands)):
                 plant_sec.expect_period(k)
                 received += plant_link.recv(0.0) is not None
-            t2 = time.perf_counter_ns()
+            t2 = clock()
             if received != len(commands):
                 raise AssertionError(f"the plant received {received} of {len(commands)}")
             sends.append((t1 - t0) / len(commands) / 1e3)
@@ -208,6 +215,11 @@ def format_result(r: dict) -> str:
     lines.append(f"  median per period: {100 * r['budget_fraction']:.2f} % of the 1 ms period")
     node = r["us_node_per_period"] / CONTROL_PERIOD_US
     lines.append(f"  node path per period: {100 * node:.2f} % of the 1 ms period")
+    lines.append(
+        f"  node path per period in process CPU time (median): {r['us_node_per_period_cpu']:.2f} µs"
+        f" (ECU {r['us_node_ecu_send_cpu']:.2f}, plant {r['us_node_plant_recv_cpu']:.2f}):"
+        " what the nodes pay when other processes take the cores"
+    )
     return "\n".join(lines)
 
 
