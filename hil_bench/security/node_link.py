@@ -41,6 +41,7 @@ from hil_bench.io.e2e import COUNTER_MODULO, frame_crc
 from hil_bench.io.frame import Frame
 from hil_bench.security.report import Rejection
 from hil_bench.security.secured_pdu import (
+    CRYPTO_IDS,
     SECURED_FRAMES,
     SecuredReceiver,
     SecuredSender,
@@ -170,8 +171,8 @@ class PlantSecurity:
         intercept_receive(link, self._receive)
 
     def _receive(self, frame: Frame) -> list[Frame] | None:
-        if frame.frame_id in SECURED_FRAMES or frame.frame_id in _CRYPTO:
-            if frame.frame_id in _CRYPTO:
+        if frame.frame_id in SECURED_FRAMES or frame.frame_id in CRYPTO_IDS:
+            if frame.frame_id in CRYPTO_IDS:
                 _account_wire(self._link, (frame,))
             return self.receiver.push(frame, self.t_s)
         return None
@@ -215,9 +216,6 @@ class PlantSecurity:
 
     def report(self) -> dict[str, Any]:
         return self.receiver.counts.report("plant")
-
-
-_CRYPTO = frozenset(crypto for crypto, _ in SECURED_FRAMES.values())
 
 
 class EcuSecurity:

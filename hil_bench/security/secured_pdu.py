@@ -7,7 +7,7 @@ pairs the two. Why separate and not a longer frame: the authentic frames, their 
 every recording tool stay as they are (a run without security is byte for byte what it was),
 and the cryptographic PDU is 8 bytes, so it fits classic CAN as well as CAN FD.
 
-Layout of a cryptographic PDU (``hil_bench/security/secoc.dbc``; little endian like every
+Layout of a cryptographic PDU (``hil_bench/io/hil_bench.dbc``; little endian like every
 frame, E2E header as every frame):
 
 ====  ===========  =====================================================================
@@ -43,7 +43,7 @@ from hil_bench.security.freshness import (
 from hil_bench.security.mac import MAC_BYTES, FrameMac
 from hil_bench.security.report import Rejection, SecurityCounts
 
-#: Authentic frame ID -> its cryptographic PDU's ID and name (as in secoc.dbc).
+#: Authentic frame ID -> its cryptographic PDU's ID and name (as in hil_bench.dbc).
 SECURED_FRAMES: Mapping[int, tuple[int, str]] = {
     0x080: (0x081, "BrakeCommandMac"),  # BrakeCommand
     0x181: (0x183, "HeartbeatEcuMac"),  # HeartbeatEcu
