@@ -15,7 +15,9 @@ its MAC can give it away:
   bit of the MAC flipped (CRC fixed);
 - ``unsigned``: N BrakeCommands of full pressure with no cryptographic PDU.
 
-Prints ``sent K`` (frames).
+Prints ``sent K`` (frames). With ``CAN_ACTOR_WAIT=1`` it prints ``ready`` once on the bus and
+waits for a line on stdin before it reads LOG and attacks (a live target does not wait for the
+attacker's start-up).
 """
 
 from __future__ import annotations
@@ -106,6 +108,9 @@ if __name__ == "__main__":
     port, role, *args = sys.argv[1:]
     with _bus(int(port)) as bus:
         time.sleep(0.2)  # the receiver has joined the group
+        if os.environ.get("CAN_ACTOR_WAIT"):  # started early: attack on the line "go"
+            print("ready", flush=True)
+            sys.stdin.readline()
         if role == "ecu":
             sent = _ecu(bus, int(args[0]), int(args[1]))
         else:

@@ -36,11 +36,12 @@ PERIOD_S = 1e-3
 #: Commands recorded before the attack (after the brake onset at 0.2 s).
 RECORDED = 30
 #: Forged frames are put this many periods ahead of the recorded stream: fresh, within the
-#: plant's acceptance window (1024), so only the MAC can give them away.
-AHEAD = 300
-#: 1 s of the stop (braking from 0.2 s): long enough to attack mid-braking, short enough to
+#: plant's acceptance window (1024), so only the MAC can give them away — and still ahead of
+#: the genuine stream, which a lockstep plant runs faster than the attacker's 1 frame per ms.
+AHEAD = 800
+#: 1.5 s of the stop (braking from 0.2 s): long enough to attack mid-braking, short enough to
 #: keep each run brief; the stop need not end (its efficiency check may fail: exit 1).
-SECURE = ["--set", "security.authenticate=true", "--set", "duration_s=1.0", "--quiet"]
+SECURE = ["--set", "security.authenticate=true", "--set", "duration_s=1.5", "--quiet"]
 #: Bound of every wait: generous, a crowded CI machine starts a node in tens of seconds.
 TIMEOUT_S = 300.0
 
@@ -115,14 +116,27 @@ def _attacked_run(scenario: Path, out: Path, attack: str, n: int) -> tuple[dict,
             "port"
         ]
         log = out.parent / f"{attack}.log"  # the attacker's copy, outside the run folder
-        step = _record_commands(port, log, RECORDED, after_step=250)
-        attack_s = (step + 1) * PERIOD_S
-        env = {**os.environ, KEY_ENV: ""}  # the attacker has the bus, not the key
-        actor = subprocess.run(
+        # the attacker has the bus, not the key; started now, it attacks when told
+        env = {**os.environ, KEY_ENV: "", "CAN_ACTOR_WAIT": "1"}
+        actor = subprocess.Popen(
             [sys.executable, str(ACTOR), str(port), attack, str(log), str(n), str(AHEAD)],
-            capture_output=True, text=True, env=env, timeout=TIMEOUT_S,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            env=env,
         )  # fmt: skip
-        assert actor.returncode == 0, actor.stderr
+        try:
+            assert actor.stdout is not None and actor.stdin is not None
+            assert actor.stdout.readline().strip() == "ready"
+            step = _record_commands(port, log, RECORDED, after_step=250)
+            attack_s = (step + 1) * PERIOD_S
+            actor.stdin.write("go\n")
+            actor.stdin.flush()
+            actor_out, actor_err = actor.communicate(timeout=TIMEOUT_S)
+        finally:
+            if actor.poll() is None:
+                actor.kill()
+                actor.wait()
+        assert actor.returncode == 0, actor_err
+        assert actor_out.strip().startswith("sent")
         _, err = proc.communicate(timeout=TIMEOUT_S)
     finally:
         if proc.poll() is None:
