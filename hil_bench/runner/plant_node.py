@@ -96,6 +96,8 @@ class PlantNode:
             self.link.tx_filter = self.security.tx(stop.fault_filter)
         before = self.link.stats.as_dict()
         self._await_nodes(i)
+        if self.security is not None:
+            self.security.start_periods()
         record = FrameLog()  # the stop's lossless record of what the plant sent
         self.link.recorder = record
         stats = stop.run(run_dir)

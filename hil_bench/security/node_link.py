@@ -39,7 +39,7 @@ from typing import Any
 from hil_bench.io.busload import frame_time_s
 from hil_bench.io.e2e import COUNTER_MODULO, frame_crc
 from hil_bench.io.frame import Frame
-from hil_bench.security.report import Rejection
+from hil_bench.security.report import Rejection, SecurityCounts
 from hil_bench.security.secured_pdu import (
     CRYPTO_IDS,
     SECURED_FRAMES,
@@ -158,6 +158,8 @@ class PlantSecurity:
     def __init__(self, key: bytes) -> None:
         self.receiver = SecuredReceiver(key)
         self.t_s = 0.0
+        #: rejections before the stop's periods (its handshake), by reason
+        self.handshake: dict[str, int] = {r.value: 0 for r in Rejection}
         self._sent: tuple[int, int, int] = (0, 0, 0)
         self._counter = 0
         self._status_id: int | None = None
@@ -181,6 +183,19 @@ class PlantSecurity:
         self.receiver.begin_stop(stop)
         self._sent = (0, 0, 0)
         self.t_s = 0.0
+        self.handshake: dict[str, int] = {r.value: 0 for r in Rejection}
+
+    def start_periods(self) -> None:
+        """The handshake is over, the stop's periods begin: what was rejected before (e.g. an
+        ECU heartbeat whose PDU a Zenoh lane dropped while the sessions were still matching
+        their subscribers — the two travel on two keys) is reported apart, as ``handshake``;
+        the stop's counts start from zero. The freshness state carries on."""
+        receiver = self.receiver
+        receiver.flush(self.t_s)  # unpaired handshake frames count as its unauthorised
+        self.handshake = {r.value: n for r, n in receiver.counts.rejected.items()}
+        accepted = receiver.counts.accepted
+        receiver.counts = SecurityCounts()
+        receiver.counts.accepted = accepted
 
     def expect_period(self, k: int) -> None:
         """Period ``k`` is next: its command's counter and the ECU's heartbeat after it."""
@@ -215,7 +230,7 @@ class PlantSecurity:
         return TxChain(faults, with_status)
 
     def report(self) -> dict[str, Any]:
-        return self.receiver.counts.report("plant")
+        return self.receiver.counts.report("plant") | {"handshake_rejected": dict(self.handshake)}
 
 
 class EcuSecurity:
