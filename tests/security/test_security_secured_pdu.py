@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cantools
 import pytest
 
-from hil_bench.io.codec import LAYOUTS, FrameEncoder
+from hil_bench.io.codec import DBC_PATH, LAYOUTS, FrameEncoder
 from hil_bench.io.e2e import frame_crc
 from hil_bench.io.frame import Frame
 from hil_bench.io.heartbeat import Heartbeat
@@ -24,7 +22,7 @@ from hil_bench.security.secured_pdu import (
     freshness_floor,
 )
 
-SECOC_DBC = Path(__file__).resolve().parents[2] / "hil_bench" / "security" / "secoc.dbc"
+SECOC_DBC = DBC_PATH  # the SecOC frames are hil_bench.dbc's
 KEY = bytes(range(16))
 
 
@@ -55,7 +53,7 @@ def test_the_cryptographic_pdus_are_the_dbcs_and_follow_their_authentic_frames()
         message = db.get_message_by_frame_id(crypto_id)
         assert message.name == name and message.length == 8
         assert name == LAYOUTS_NAME[auth_id] + "Mac"
-        assert crypto_id not in {layout.frame_id for layout in LAYOUTS.values()}
+        assert LAYOUTS[name].frame_id == crypto_id  # one DBC: the codec knows the frame
     sender = SecuredSender(KEY)
     auth = _commands(1, first_step=41)[0]
     crypto = sender.protect(auth, floor=42)
@@ -195,3 +193,26 @@ def test_heartbeats_and_commands_survive_a_long_start_and_an_ecu_restart():
         period(k, restarted, k - 1)
     assert len(released) == 1500 + 2 * 300 + 2 * 100
     assert sum(rx.counts.rejected.values()) == 0
+
+
+def test_a_late_frame_of_the_previous_stop_is_dropped_not_counted_as_an_attack():
+    sender = SecuredSender(KEY, stop=0)
+    rx = SecuredReceiver(KEY, stop=0)
+    assert len(_deliver(rx, _secure(sender, _commands(5)))) == 5
+    last = _secure(sender, _commands(1, first_step=5))  # sent in stop 0, arrives after the switch
+    rx.begin_stop(1)
+    assert _deliver(rx, last) == []
+    assert rx.counts.late == 1 and sum(rx.counts.rejected.values()) == 0
+    assert _deliver(rx, last) == []  # the same again is no longer fresh in stop 0: an attack
+    assert rx.counts.rejected[Rejection.MAC] == 1
+
+
+def test_a_pdu_whose_frame_was_lost_never_pairs_with_a_later_frame():
+    frames = _secure(SecuredSender(KEY), _commands(40))
+    lost = frames[2 * 3]  # command 3 lost on the wire, its PDU arrives
+    stream = [f for f in frames if f is not lost]
+    rx = SecuredReceiver(KEY)
+    released = _deliver(rx, stream)
+    # command 19 has command 3's message link (16 counts on): it still verifies with its own PDU
+    assert len(released) == 39 and sum(rx.counts.rejected.values()) == 0
+    assert rx.counts.orphan_pdus == 1
