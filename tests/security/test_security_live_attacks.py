@@ -49,7 +49,7 @@ TIMEOUT_S = 300.0
 def _run_cmd(scenario: Path, out: Path, *extra: str) -> list[str]:
     return [
         sys.executable, "-m", "hil_bench", "run", str(scenario), "--transport", "can",
-        "--mode", "lockstep", "--out", str(out), *SECURE, *extra,
+        "--mode", "lockstep", "--out", str(out), "--isolate", *SECURE, *extra,
     ]  # fmt: skip
 
 
@@ -164,12 +164,13 @@ def test_an_attack_on_the_live_plant_is_rejected_counted_and_safe(
     security = summary["security"]
     assert security["commands_authenticated"] is True and security["node"] == "plant"
     # an attack frame that lands between a genuine command and its PDU (same message link)
-    # displaces it: then that pair counts as mac + unauthorised instead — rare, allowed twice
-    assert security["rejected"][reason] >= at_least - 2
-    assert at_least <= sum(security["rejected"].values()) <= at_least + 4
+    # displaces it: then that pair counts as mac + unauthorised instead — seen up to 4 times in
+    # 30 (the replay, 1 run in 3 at load 1), allowed 6
+    assert security["rejected"][reason] >= at_least - 6
+    assert at_least <= sum(security["rejected"].values()) <= at_least + 8
     assert security["first_rejected_s"] >= attack_s - 0.01
     attempts = [a for a in security["attempts"] if a["reason"] == reason]
-    assert len(attempts) >= at_least - 2 and all(a["frame"] == "BrakeCommand" for a in attempts)
+    assert len(attempts) >= at_least - 6 and all(a["frame"] == "BrakeCommand" for a in attempts)
     assert all(a["t_s"] >= attack_s - 0.01 for a in security["attempts"])
     # the stop went on safely: every period ran, no wheel lock caused by the attack
     assert summary["steps"] == clean_run["steps"]
