@@ -1,11 +1,17 @@
 """The ECU process: the device under test behind a link (``hil-bench ecu``).
 
-It buffers the sensor frames of a period and computes when the period's marker
-(:class:`PeriodEnd`) arrives — in every mode, so lockstep over a link is the inproc run.
+It buffers the sensor frames of a period and computes one step per control period on its own
+clock (``hil_bench.ecu.inbox``): when the period's marker (:class:`PeriodEnd`) arrives, or
+without it when the clock says the period is over — in lockstep when the plant announces that
+the marker was withheld (the period index is the ECU's time there, so lockstep over a link is
+the inproc run), in realtime when the ECU's monotonic clock passes the period's end plus
+``MARKER_GRACE_S``. So a bus-off, a lost marker or a burst of lost frames never stops the ECU:
+its inputs go stale on its clock and the diagnostics see it within ``stale_after_s``.
 For each stop of its plan it builds a fresh ECU when the plant announces the stop (or, after
 a restart, when it hears the beacon of the stop in progress and joins it there).
 Measured: event age (arrival of the period marker against the plant clock, realtime) and
-the compute time per step.
+the compute time per step; in realtime a marker older than the diagnostics' delay limit
+counts as a late frame (LINK_DELAY).
 """
 
 from __future__ import annotations
@@ -30,11 +36,17 @@ from hil_bench.runner.link_setup import (
     write_frame_log,
     write_node_stats,
 )
-from hil_bench.runner.pacing import percentiles_ms
+from hil_bench.runner.lockstep import PERIOD_WITHHELD
+from hil_bench.runner.pacing import StepClock, percentiles_ms
 from hil_bench.runner.plan import Plan
 
 #: The ECU gives up when nothing arrives from the plant for this long.
 SILENCE_TIMEOUT_S = 30.0
+#: Realtime: how long after a period's end the ECU waits for its marker before it runs the
+#: period on its own clock (two periods at 1 kHz: the link's latency is ≈ 0.1–1 ms here,
+#: docs/results/links.md; a VM pause of a few ms makes the ECU run without the marker, as a
+#: real ECU's timer task would).
+MARKER_GRACE_S = 0.002
 
 
 class _EcuStop:
@@ -46,8 +58,17 @@ class _EcuStop:
         self.run_dir: Path = plan.run_dir(index)
         self.realtime = scenario.transport.mode == "realtime"
         self.ecu = build_ecu(scenario)
-        self.inbox = PeriodInbox(needs_truth(scenario))
+        period_s = 1.0 / scenario.controller.rate_hz
+        self.inbox = PeriodInbox(
+            needs_truth(scenario),
+            control_period_s=period_s,
+            timer_tick_s=self.ecu.setup.timer_tick_s,
+        )
         self.period_ns = round(1e9 / scenario.controller.rate_hz)
+        self.clock = StepClock(period_s, MARKER_GRACE_S) if self.realtime else None
+        cfg = self.ecu.diagnostics.cfg
+        self._late_ns = round(cfg.delay_limit_periods * period_s * 1e9)
+        self._late = 0  # realtime: markers older than the delay limit, since the last step
         self.fault_filter = link_fault_filter(scenario, "commands")
         link.tx_filter = self.fault_filter
         self.link_events = LinkEvents(link)
@@ -65,14 +86,41 @@ class _EcuStop:
         if isinstance(msg, PeriodEnd) and self.realtime:
             if self._t0_ns is None:
                 self._t0_ns = read_clock(self.run_dir)
+                if self.clock is not None:
+                    self.clock.t0_ns = self._t0_ns
             if self._t0_ns is not None:
-                self.event_age_ns.append(rx_ns - (self._t0_ns + (msg.step + 1) * self.period_ns))
+                age = rx_ns - (self._t0_ns + (msg.step + 1) * self.period_ns)
+                self.event_age_ns.append(age)
+                self._late += age > self._late_ns
         for period in self.inbox.push(msg):
             self._compute(period, link)
 
+    def tick(self, step: int, link: Any) -> None:
+        """The ECU's clock says period ``step`` is over (lockstep: the plant announced it)."""
+        for period in self.inbox.tick(step):
+            self._compute(period, link)
+
+    def clock_tick(self, link: Any) -> None:
+        """Realtime: run the newest period whose marker is overdue on the ECU's own clock."""
+        if self.clock is not None:
+            step = self.clock.overdue(time.monotonic_ns())
+            if step is not None and step > self.inbox.last_step:
+                self.tick(step, link)
+
+    def wait_s(self) -> float:
+        """Realtime: time until the next period's marker is overdue (inf elsewhere)."""
+        if self.clock is None:
+            return float("inf")
+        return self.clock.wait_s(time.monotonic_ns(), self.inbox.last_step)
+
     def _compute(self, period: Period, link: Any) -> None:
         t_start = time.perf_counter_ns()
-        self.ecu.link_events = self.link_events()
+        events = self.link_events()
+        # reorders across frame types show in the order of arrival, not in the alive counters
+        events["reordered"] += period.reordered
+        if self._late:
+            events["late"], self._late = self._late, 0
+        self.ecu.link_events = events
         if self.fault_filter is not None:
             self.fault_filter.t_s = (period.end.step + 1) * self.ecu.setup.control_period_s
         command, estimates = self.ecu.step(
@@ -97,6 +145,10 @@ class _EcuStop:
             "cpu_cores": (time.process_time() - self._cpu0)
             / max(time.perf_counter() - self._wall0, 1e-9),
             "link": link_delta(link.stats.as_dict(), self.link_before),
+            # steps run on the ECU's clock without their marker; markers of steps already run
+            "clock_steps": self.inbox.ticks,
+            "late_markers": self.inbox.late_markers,
+            "reordered_arrivals": self.inbox.reordered,
         }
         if self.fault_filter is not None:
             stats["injected"] = dict(self.fault_filter.injector.counts)
@@ -126,7 +178,9 @@ class EcuNode:
                 state = NodeState.INACTIVE if announced is None else NodeState.ACTIVE
                 send_heartbeat(link, "ecu", state, announced or 0)
                 next_beat = now + HEARTBEAT_PERIOD_S
-            got = link.recv_timed(HEARTBEAT_PERIOD_S)
+            if stop is not None:
+                stop.clock_tick(link)
+            got = link.recv_timed(min(HEARTBEAT_PERIOD_S, stop.wait_s() if stop else 1.0))
             if got is None:
                 if time.monotonic() - last_rx > SILENCE_TIMEOUT_S:
                     raise TimeoutError("ecu: no frame from the plant")
@@ -149,6 +203,8 @@ class EcuNode:
                 elif msg.state == NodeState.UNCONFIGURED:
                     self._finish(stop, link)
                     return
+                elif msg.state == PERIOD_WITHHELD and stop is not None and not stop.realtime:
+                    stop.tick(msg.step, link)
                 continue
             if stop is not None:
                 stop.take(msg, rx_ns, link)

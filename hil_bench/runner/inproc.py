@@ -60,24 +60,40 @@ def _with_links(assembly: Assembly, monitor: Monitor, progress: Progress | None)
         commands = link_fault_filter(scenario, "commands")
         plant_link.tx_filter, ecu_link.tx_filter = sensors, commands
         events = LinkEvents(ecu_link)
-        inbox = PeriodInbox(assembly.ecu_reads_truth)
+        setup = ecu.setup
+        inbox = PeriodInbox(
+            assembly.ecu_reads_truth,
+            control_period_s=setup.control_period_s,
+            timer_tick_s=setup.timer_tick_s,
+        )
 
         def exchange(frame: SensorFrame, truth: Truth) -> tuple[float | None, EcuEstimates | None]:
             sensors.t_s = commands.t_s = truth.t_s
             plant_link.send(frame)
             estimates = None
-            while (msg := ecu_link.recv(0.0)) is not None:
-                for period in inbox.push(msg):
+            k = frame.period_end.step
+
+            def compute(periods: list) -> None:
+                nonlocal estimates
+                for period in periods:
                     ecu.link_events = events()
+                    ecu.link_events["reordered"] += period.reordered
                     cmd, estimates = ecu.step(
                         period.edges, period.pressure, period.drum_speed, period.end,
                         truth if assembly.ecu_reads_truth else None,
                     )  # fmt: skip
                     ecu_link.send(cmd)
+
+            while (msg := ecu_link.recv(0.0)) is not None:
+                compute(inbox.push(msg))
+            compute(inbox.tick(k))  # the marker did not come: the ECU's clock runs the period
             command = None
+            # as the lockstep plant: commands up to the answer to period k; the rest stay queued
             while (msg := plant_link.recv(0.0)) is not None:
                 if isinstance(msg, BrakeCommand):
                     command = msg.pressure_cmd_bar
+                    if msg.step == k:
+                        break
             return command, estimates
 
         wall = _loop(assembly, monitor, exchange, progress)

@@ -130,11 +130,15 @@ class LinkFaultFilter:
         #: IDs of the last call's frames that did not go on the wire as given (dropped, held,
         #: corrupted): lockstep does not wait for an answer that cannot come
         self.altered: frozenset[int] = frozenset()
+        #: when a list: every faulted frame that went on the wire, in order (lockstep's shadow)
+        self.wire_sink: list[Frame] | None = None
 
     def __call__(self, frames: list[Frame]) -> list[Frame]:
         passed = [f for f in frames if f.frame_id in self._exempt]
         faulted = [f for f in frames if f.frame_id not in self._exempt]
         wire = self.injector.process(self.t_s, faulted)
+        if self.wire_sink is not None:
+            self.wire_sink += wire
         if faulted:
             out = set(wire)
             self.altered = frozenset(f.frame_id for f in faulted if f not in out)

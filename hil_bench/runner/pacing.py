@@ -53,6 +53,35 @@ class PeriodClock:
         return sum(1 for late in self.lateness_ns if late > self.period_ns)
 
 
+class StepClock:
+    """The realtime ECU's own control-period clock: which period is overdue without its marker.
+
+    Period k ends at ``t0 + (k + 1)·period`` on ``time.monotonic_ns`` (``t0``: the plant's time
+    origin, shared by the processes of one host); its marker is expected by then plus
+    ``grace_s`` (the link's latency and the scheduler's wake-up, DESIGN §9). Past that the ECU
+    runs the period on its own clock (``PeriodInbox.tick``), so a silent link goes stale on time.
+    """
+
+    def __init__(self, period_s: float, grace_s: float) -> None:
+        self.period_ns = round(period_s * 1e9)
+        self.grace_ns = round(grace_s * 1e9)
+        self.t0_ns: int | None = None
+
+    def overdue(self, now_ns: int) -> int | None:
+        """The newest period whose marker is overdue at ``now_ns`` (None: none yet, or no t0)."""
+        if self.t0_ns is None:
+            return None
+        k = (now_ns - self.t0_ns - self.grace_ns) // self.period_ns - 1
+        return k if k >= 0 else None
+
+    def wait_s(self, now_ns: int, last_step: int) -> float:
+        """Time until the marker of the period after ``last_step`` is overdue (inf: no t0)."""
+        if self.t0_ns is None:
+            return float("inf")
+        due = self.t0_ns + (last_step + 2) * self.period_ns + self.grace_ns
+        return max(due - now_ns, 0) * 1e-9
+
+
 def percentiles_ms(samples_ns: list[int] | np.ndarray) -> dict[str, float | None]:
     """p50 / p99 / max of nanosecond samples, in ms (None without samples)."""
     if len(samples_ns) == 0:

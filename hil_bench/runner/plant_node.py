@@ -6,12 +6,14 @@ while it runs (repeated every ``BEACON_PERIODS`` periods, so a restarted ECU can
 FINALIZED when the stop is over. After the last stop of its plan: UNCONFIGURED.
 
 - ``lockstep``: each period the plant publishes its sensor frame and truth, then waits for
-  the command answering that period — unless no answer can come: its own link faults
-  withheld the period marker (the ECU does not compute that period), the ECU announces that
-  its link faults withheld the command (``COMMAND_WITHHELD`` heartbeat, exempt from link
-  faults), or, in a run without command faults, a frame was rejected by the E2E check. The
-  wait is bounded by ``LOCKSTEP_TIMEOUT_S`` as a last resort; a missing command counts as a
-  stale command, the plant's watchdog logic applies, and the run goes on deterministically.
+  the ECU's answer to that period. When its own link faults kept the period marker from the
+  ECU, it announces the period instead (``PERIOD_WITHHELD`` heartbeat, exempt from link faults:
+  the ECU runs the period on its clock, ``hil_bench.runner.lockstep``). The answer is the
+  command, or the ECU's announcement that its link faults withheld the command
+  (``COMMAND_WITHHELD`` heartbeat), or, in a run without command faults, a frame rejected by
+  the E2E check. The wait is bounded by ``LOCKSTEP_TIMEOUT_S`` as a last resort; a missing
+  command counts as a stale command, the plant's watchdog logic applies, and the run goes on
+  deterministically.
 - ``realtime``: periods start on wall-clock deadlines; whatever command arrived by then
   applies. Lateness, misses and the command round trip are measured.
 """
@@ -35,6 +37,7 @@ from hil_bench.runner.link_setup import (
     write_frame_log,
     write_node_stats,
 )
+from hil_bench.runner.lockstep import PERIOD_WITHHELD, MarkerShadow
 from hil_bench.runner.pacing import PeriodClock, percentiles_ms
 from hil_bench.runner.plan import Plan
 
@@ -44,8 +47,6 @@ LOCKSTEP_TIMEOUT_S = 2.0
 REJECT_POLL_S = 0.01
 #: Longest wall time the plant waits at start-up for the nodes it needs.
 STARTUP_TIMEOUT_S = 30.0
-#: The period marker: without both frames the ECU does not compute the period.
-MARKER_FRAMES = ("PeriodClock", "PeriodEnd")
 #: Periods between the ACTIVE beacons of a running stop.
 BEACON_PERIODS = 100
 
@@ -120,7 +121,12 @@ class _Stop:
         self.fault_filter = link_fault_filter(scenario, "sensors")
         #: with command faults the ECU announces withheld commands; else a rejected frame is one
         self._corrupt_means_lost = link_fault_filter(scenario, "commands") is None
-        self.lockstep_skipped = 0  #: periods not waited for (marker or command withheld)
+        self.lockstep_skipped = 0  #: periods whose command did not come (withheld, rejected)
+        self.markers_withheld = 0  #: periods announced to the ECU: their marker did not reach it
+        self._markers: MarkerShadow | None = None
+        if self.fault_filter is not None and self.mode != "realtime":
+            self._markers = MarkerShadow()
+            self.fault_filter.wire_sink = []
         self._command: float | None = None
         self._sent_ns: dict[int, int] = {}
         self.round_trip_ns: list[int] = []
@@ -178,13 +184,20 @@ class _Stop:
                 send_heartbeat(link, "plant", NodeState.ACTIVE, self.index)
             steps = k + 1
             if clock is None:
-                if self.fault_filter is not None and self.fault_filter.withheld(MARKER_FRAMES):
-                    self.lockstep_skipped += 1  # the ECU cannot compute this period
-                else:
-                    self._await_command(k)
+                if self._markers is not None and not self._marker_delivered(k):
+                    self.markers_withheld += 1  # the ECU runs this period on its clock
+                    send_heartbeat(link, "plant", PERIOD_WITHHELD, k)
+                self._await_command(k)
             if a.finished(truth):
                 break
         return steps
+
+    def _marker_delivered(self, k: int) -> bool:
+        """Whether the frames this period put on the wire give the ECU period k's marker."""
+        sink = self.fault_filter.wire_sink  # type: ignore[union-attr]
+        delivered = self._markers.delivered(sink)  # type: ignore[union-attr]
+        sink.clear()  # type: ignore[union-attr]
+        return k in delivered
 
     def _await_command(self, k: int) -> None:
         deadline = time.monotonic() + LOCKSTEP_TIMEOUT_S
@@ -226,6 +239,7 @@ class _Stop:
             "command_round_trip_ms": percentiles_ms(self.round_trip_ns),
             "lockstep_timeouts": self.lockstep_timeouts,
             "lockstep_skipped": self.lockstep_skipped,
+            "markers_withheld": self.markers_withheld,
             "rejected_commands": self.assembly.plant.rejected_commands,
             "watchdog_periods": self.watchdog_periods,
             "t0_monotonic_ns": clock.t0_ns if clock else None,
