@@ -47,6 +47,8 @@ SILENCE_TIMEOUT_S = 30.0
 #: docs/results/links.md; a VM pause of a few ms makes the ECU run without the marker, as a
 #: real ECU's timer task would).
 MARKER_GRACE_S = 0.002
+#: Realtime: periods the ECU may fall behind its clock while frames are still queued.
+BACKLOG_PERIODS = 5
 
 
 class _EcuStop:
@@ -100,11 +102,17 @@ class _EcuStop:
         for period in self.inbox.tick(step):
             self._compute(period, link)
 
-    def clock_tick(self, link: Any) -> None:
-        """Realtime: run the newest period whose marker is overdue on the ECU's own clock."""
+    def clock_tick(self, link: Any, idle: bool) -> None:
+        """Realtime: run the newest period whose marker is overdue on the ECU's own clock.
+
+        Only while the link is ``idle`` (nothing waiting to be read: the marker may be in the
+        queue), or once the ECU is ``BACKLOG_PERIODS`` behind — so that an overloaded ECU
+        drains its queue instead of spending its time on steps the queued markers would run.
+        """
         if self.clock is not None:
             step = self.clock.overdue(time.monotonic_ns())
-            if step is not None and step > self.inbox.last_step:
+            last = self.inbox.last_step
+            if step is not None and step > last and (idle or step - last > BACKLOG_PERIODS):
                 self.tick(step, link)
 
     def wait_s(self) -> float:
@@ -178,9 +186,9 @@ class EcuNode:
                 state = NodeState.INACTIVE if announced is None else NodeState.ACTIVE
                 send_heartbeat(link, "ecu", state, announced or 0)
                 next_beat = now + HEARTBEAT_PERIOD_S
-            if stop is not None:
-                stop.clock_tick(link)
             got = link.recv_timed(min(HEARTBEAT_PERIOD_S, stop.wait_s() if stop else 1.0))
+            if stop is not None:
+                stop.clock_tick(link, idle=got is None)
             if got is None:
                 if time.monotonic() - last_rx > SILENCE_TIMEOUT_S:
                     raise TimeoutError("ecu: no frame from the plant")
