@@ -33,10 +33,8 @@ DETECT_S = 0.05
 BUS_OFF = "[{kind: bus_off, start_s: 0.4, end_s: 0.55}]"
 DELAY = "[{kind: frame_delay, start_s: 0.4, end_s: 0.6, delay_s: 0.004, jitter_s: 0.001}]"
 REORDER = "[{kind: frame_reorder, start_s: 0.4, end_s: 0.6, probability: 0.05}]"
-#: one frame lost every 3.7 ms: the lost frame walks through the period, markers included
-MARKER_LOSS = (
-    "[{kind: frame_burst_loss, start_s: 0.4, end_s: 0.6, burst_frames: 1, every_s: 0.0037}]"
-)
+#: one frame in ten lost: the period markers (two frames of about five) among them
+MARKER_LOSS = "[{kind: frame_loss, start_s: 0.4, end_s: 0.6, probability: 0.1}]"
 
 CAN = pytest.param("can", marks=pytest.mark.multicast)
 
@@ -63,9 +61,22 @@ def _estimates(out: Path) -> list[dict]:
     return [{k: v for k, v in r.items() if k != "pressure_meas_bar"} for r in rows]
 
 
-def _same_as_fast(scenarios_dir: Path, tmp_path: Path, faults: str, out: Path) -> None:
-    ref = tmp_path / "fast"
-    _run(scenarios_dir, ref, faults)
+@pytest.fixture(scope="module")
+def fast_runs(tmp_path_factory, scenarios_dir):
+    """The fast inproc run of each fault, made once for the module (the reference)."""
+    cache: dict[str, Path] = {}
+
+    def get(faults: str) -> Path:
+        if faults not in cache:
+            cache[faults] = out = tmp_path_factory.mktemp("fast")
+            _run(scenarios_dir, out, faults)
+        return cache[faults]
+
+    return get
+
+
+def _same_as_fast(fast_runs, faults: str, out: Path) -> None:
+    ref = fast_runs(faults)
     assert (out / "truth.csv").read_bytes() == (ref / "truth.csv").read_bytes()
     assert _estimates(out) == _estimates(ref)
 
@@ -79,7 +90,7 @@ def _detected_within(summary: dict, limit_s: float) -> dict:
 
 @pytest.mark.parametrize("transport", ["zenoh", CAN])
 def test_bus_off_in_lockstep_finishes_detected_and_deterministic(
-    transport, scenarios_dir, tmp_path
+    transport, scenarios_dir, tmp_path, fast_runs
 ):
     out = tmp_path / transport
     summary = _run(scenarios_dir, out, BUS_OFF, "--transport", transport, "--mode", "lockstep")
@@ -90,37 +101,42 @@ def test_bus_off_in_lockstep_finishes_detected_and_deterministic(
     assert plant["watchdog_periods"] > 100  # no command for 150 ms: the plant's watchdog
     ecu = json.loads((out / "ecu_stats.json").read_text())
     assert ecu["clock_steps"] == 150  # the ECU ran them on its clock
-    _same_as_fast(scenarios_dir, tmp_path, BUS_OFF, out)
+    _same_as_fast(fast_runs, BUS_OFF, out)
 
 
-def test_frame_delay_in_lockstep_finishes_detected_and_deterministic(scenarios_dir, tmp_path):
+def test_frame_delay_in_lockstep_finishes_detected_and_deterministic(
+    scenarios_dir, tmp_path, fast_runs
+):
     out = tmp_path / "zenoh"
     summary = _run(scenarios_dir, out, DELAY, "--transport", "zenoh", "--mode", "lockstep")
     _detected_within(summary, DETECT_S)
     assert summary["nodes"]["plant"]["lockstep_timeouts"] == 0
     ecu = json.loads((out / "ecu_stats.json").read_text())
     assert ecu["late_markers"] > 100  # delayed markers reach the ECU after their period ran
-    _same_as_fast(scenarios_dir, tmp_path, DELAY, out)
+    _same_as_fast(fast_runs, DELAY, out)
 
 
 @pytest.mark.parametrize("transport", ["zenoh", CAN])
-def test_frame_reorder_in_lockstep_is_detected(transport, scenarios_dir, tmp_path):
+def test_frame_reorder_in_lockstep_is_detected_and_deterministic(
+    transport, scenarios_dir, tmp_path, fast_runs
+):
     out = tmp_path / transport
     summary = _run(scenarios_dir, out, REORDER, "--transport", transport, "--mode", "lockstep")
     _detected_within(summary, DETECT_S)
     assert summary["nodes"]["plant"]["lockstep_timeouts"] == 0
     ecu = json.loads((out / "ecu_stats.json").read_text())
     assert ecu["reordered_arrivals"] > 0  # seen in the order of arrival across frame types
+    _same_as_fast(fast_runs, REORDER, out)
 
 
 @pytest.mark.multicast
-def test_lost_period_markers_in_can_lockstep_never_wait(scenarios_dir, tmp_path):
+def test_lost_period_markers_in_can_lockstep_never_wait(scenarios_dir, tmp_path, fast_runs):
     out = tmp_path / "can"
     summary = _run(scenarios_dir, out, MARKER_LOSS, "--transport", "can", "--mode", "lockstep")
     _detected_within(summary, DETECT_S)
     plant = summary["nodes"]["plant"]
     assert plant["lockstep_timeouts"] == 0 and plant["markers_withheld"] > 0
-    _same_as_fast(scenarios_dir, tmp_path, MARKER_LOSS, out)
+    _same_as_fast(fast_runs, MARKER_LOSS, out)
 
 
 @pytest.mark.multicast
