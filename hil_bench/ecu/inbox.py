@@ -20,12 +20,14 @@ timer task does; the period marker only says "period k is complete" early. So:
   samples join the next step, where their time stamps make them old (LINK_DELAY).
 
 Order: within a period the plant sends edges, the pressure sample, the drum-speed sample, then
-the marker, and every one of them carries the plant time it was taken at (a period's samples
-and marker share the period's end instant). A frame that arrives behind one that was sent
-after it — an older time stamp, or the same instant in the wrong place — was reordered on the
-way (:attr:`PeriodInbox.reordered`): that is how the ECU sees a reorder across frame types,
-which the per-type alive counters cannot show. A step back by more than ``restart_ticks`` is
-not a reorder but a restarted plant clock (CLOCK_JUMP, the diagnostics' concern).
+the marker; the samples and the marker carry the period's end instant. A sample or marker that
+arrives behind one that was sent after it — an older time stamp, or the same instant in the
+wrong place — was reordered on the way (:attr:`PeriodInbox.reordered`): that is how the ECU sees
+a reorder across frame types, which the per-type alive counters cannot show. Edges are left
+out: an edge's own time stamp may lie on either side of a period boundary under edge jitter (a
+sensor fault, not the link's), and an edge older than the previous edge is the encoder
+diagnostics' LINK_REORDER already. A step back by more than ``restart_ticks`` is not a reorder
+but a restarted plant clock (CLOCK_JUMP, the diagnostics' concern).
 """
 
 from __future__ import annotations
@@ -44,8 +46,8 @@ from hil_bench.messages import (
     Truth,
 )
 
-#: Rank of each message in the plant's sending order within one period (marker last).
-_EDGE, _PRESSURE, _DRUM, _MARKER = 0, 1, 2, 3
+#: Rank of each sample in the plant's sending order within one period (marker last).
+_PRESSURE, _DRUM, _MARKER = 1, 2, 3
 _TIMER_MASK = (1 << TIMER_BITS) - 1
 #: A step back in plant time by more than this many control periods is a restart, not a reorder.
 RESTART_PERIODS = 8
@@ -109,12 +111,11 @@ class PeriodInbox:
         self.reordered = 0  #: frames received out of the plant's sending order
         self._reordered_pending = 0
         self._last_ticks: int | None = None  # newest plant time stamp received
-        self._last_rank = _EDGE
+        self._last_rank = _PRESSURE
 
     def push(self, msg: Any) -> list[Period]:
         """Take one message; return the steps it completes (often none, at most a few)."""
         if isinstance(msg, EncoderEdge):
-            self._order(msg.t_ticks, _EDGE)
             self._edges.append(msg)
         elif isinstance(msg, PressureSample):
             self._order(msg.t_ticks, _PRESSURE)
@@ -158,19 +159,18 @@ class PeriodInbox:
         self._reordered_pending = 0
 
     def _order(self, t_ticks: int, rank: int) -> None:
-        """Count a message that arrives behind one the plant sent after it (module docstring)."""
+        """Count a sample or marker that arrives behind one the plant sent after it."""
         last = self._last_ticks
         if last is not None:
             back = signed_diff(last, t_ticks, TIMER_BITS)  # > 0: older than the newest seen
             if back > self.restart_ticks:
                 last = None  # the plant's clock restarted: start the order over
-            elif back > 0 or (back == 0 and rank < self._last_rank and rank != _EDGE):
-                # an edge may share the instant of the previous period's end (1 µs ticks)
+            elif back > 0 or (back == 0 and rank < self._last_rank):
                 self.reordered += 1
                 self._reordered_pending += 1
                 return
             elif back == 0:
-                self._last_rank = max(self._last_rank, rank)
+                self._last_rank = rank
                 return
         self._last_ticks = t_ticks
         self._last_rank = rank

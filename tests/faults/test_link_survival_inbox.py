@@ -83,32 +83,30 @@ def test_late_watchdog_bit_still_reaches_the_ecu():
     ("order", "reordered"),
     [
         ([0, 1, 2, 3, 4], 0),  # edge, edge, pressure, drum, marker
-        ([0, 2, 1, 3, 4], 1),  # an edge behind the pressure sample of the same period
         ([0, 1, 3, 2, 4], 1),  # pressure behind drum speed (same instant, wrong place)
-        ([1, 0, 2, 3, 4], 1),  # edges swapped (the alive counter also sees this one)
+        ([0, 1, 2, 4, 3], 1),  # drum speed behind the marker
+        ([0, 2, 1, 3, 4], 0),  # an edge behind the pressure sample: the encoder check's business
     ],
 )
-def test_frames_out_of_the_sending_order_are_counted(order, reordered):
+def test_samples_out_of_the_sending_order_are_counted(order, reordered):
     inbox = _inbox()
     msgs = _period(0)
     out = [p for i in order for p in inbox.push(msgs[i])]
+    out += inbox.tick(1)  # a sample behind the marker is counted in the next step
     assert inbox.reordered == reordered
-    assert len(out) == 1 and out[0].reordered == reordered
+    assert sum(p.reordered for p in out) == reordered
 
 
-def test_a_held_marker_behind_the_next_periods_edge_is_a_reorder_but_a_shared_instant_is_not():
+def test_a_held_sample_behind_the_next_period_is_a_reorder():
     inbox = _inbox()
-    p0, p1 = _period(0), _period(1, edge_offsets_us=(0, 500))  # edge at the instant 1000
-    for m in p0:
-        inbox.push(m)
-    for m in p1:
-        inbox.push(m)
-    assert inbox.reordered == 0  # an edge may share the previous period's end instant
-    inbox = _inbox()
-    p1 = _period(1)
-    for m in [*p0[:-1], p1[0], p0[-1], *p1[1:]]:  # marker 0 held behind the first edge of 1
+    p0, p1 = _period(0), _period(1)
+    for m in [*p0[:2], p0[3], p0[4], *p1[:2], p0[2], *p1[2:]]:  # pressure 0 held a period back
         inbox.push(m)
     assert inbox.reordered == 1
+    inbox = _inbox()
+    for m in [*p0, *p1]:
+        inbox.push(m)
+    assert inbox.reordered == 0
 
 
 def test_a_restarted_plant_clock_is_not_a_reorder():
