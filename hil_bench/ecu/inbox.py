@@ -49,8 +49,10 @@ from hil_bench.messages import (
 #: Rank of each sample in the plant's sending order within one period (marker last).
 _PRESSURE, _DRUM, _MARKER = 1, 2, 3
 _TIMER_MASK = (1 << TIMER_BITS) - 1
-#: A step back in plant time by more than this many control periods is a restart, not a reorder.
-RESTART_PERIODS = 8
+#: A marker (or sample) this many control periods behind the newest is a restarted plant, not a
+#: delayed or reordered frame: the inbox starts its clock over on it (a delay that long is a
+#: dead link anyway).
+RESTART_PERIODS = 50
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,7 @@ class PeriodInbox:
         self.late_markers = 0  #: markers of periods already computed (delayed frames)
         self.ticks = 0  #: steps computed on the ECU's clock without their marker
         self.reordered = 0  #: frames received out of the plant's sending order
+        self.restarts = 0  #: markers that started the clock over (a restarted plant)
         self._reordered_pending = 0
         self._last_ticks: int | None = None  # newest plant time stamp received
         self._last_rank = _PRESSURE
@@ -125,6 +128,10 @@ class PeriodInbox:
             self._drum = msg
         elif isinstance(msg, PeriodEnd):
             self._order(msg.t_ticks, _MARKER)
+            if self.is_restart(msg.step):
+                self.restarts += 1
+                self.last_step = -1
+                self._closed.clear()
             if msg.step <= self.last_step or msg.step in self._closed:
                 self.late_markers += 1
                 self._watchdog |= msg.watchdog
@@ -135,6 +142,10 @@ class PeriodInbox:
         else:
             return []
         return self._ready()
+
+    def is_restart(self, step: int) -> bool:
+        """Whether a marker of period ``step`` means the plant started over (its clock too)."""
+        return step < self.last_step - RESTART_PERIODS
 
     def tick(self, step: int) -> list[Period]:
         """The ECU's clock says period ``step`` is over: compute it now if no marker did."""

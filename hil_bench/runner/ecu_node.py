@@ -86,6 +86,8 @@ class _EcuStop:
 
     def take(self, msg: Any, rx_ns: int, link: Any) -> None:
         if isinstance(msg, PeriodEnd) and self.realtime:
+            if self.inbox.is_restart(msg.step):
+                self._t0_ns = None  # a restarted plant has a new time origin
             if self._t0_ns is None:
                 self._t0_ns = read_clock(self.run_dir)
                 if self.clock is not None:

@@ -109,13 +109,16 @@ def test_a_held_sample_behind_the_next_period_is_a_reorder():
     assert inbox.reordered == 0
 
 
-def test_a_restarted_plant_clock_is_not_a_reorder():
+def test_a_restarted_plant_starts_the_clock_over_and_is_not_a_reorder():
     inbox = _inbox()
+    for k in range(480, 501):
+        inbox.tick(k)
     for m in _period(500):
         inbox.push(m)
-    for m in _period(0):  # time back by 500 periods: a restart (the diagnostics' CLOCK_JUMP)
-        inbox.push(m)
-    assert inbox.reordered == 0
+    # time back by 500 periods: a restart (the diagnostics' CLOCK_JUMP), not late markers
+    out = [p for m in _period(0) for p in inbox.push(m)]
+    assert [p.end.step for p in out] == [0] and inbox.restarts == 1
+    assert inbox.reordered == 0 and inbox.late_markers == 1  # period 500's own marker
 
 
 def test_the_marker_shadow_agrees_with_the_receiver_under_reorder_and_loss():
