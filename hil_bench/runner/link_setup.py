@@ -166,17 +166,28 @@ def link_fault_filter(scenario: Scenario, direction: str) -> LinkFaultFilter | N
 
 
 class LinkEvents:
-    """Increments of a link's E2E counters since the last call (the ECU diagnostics' input)."""
+    """Increments of a link's E2E counters since the last call (the ECU diagnostics' input).
+
+    Counted from the moment it is made (a stop's start), and without the heartbeats' losses:
+    those are the bench's lifecycle traffic, not the ECU's inputs — a Zenoh subscriber may miss
+    the first heartbeats while its routes form, which would otherwise flag the first step.
+    """
 
     KEYS = ("lost", "resyncs", "corrupt", "duplicates", "reordered")
+    LIFECYCLE_FRAMES = ("HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor")
 
     def __init__(self, link: Link) -> None:
         self.link = link
-        self._last = dict.fromkeys(self.KEYS, 0)
+        self._last = self._now()
 
-    def __call__(self) -> dict[str, int]:
+    def _now(self) -> dict[str, int]:
         stats = self.link.stats
         now = {k: getattr(stats, k) for k in self.KEYS}
+        now["lost"] -= sum(stats.lost_by_frame.get(n, 0) for n in self.LIFECYCLE_FRAMES)
+        return now
+
+    def __call__(self) -> dict[str, int]:
+        now = self._now()
         delta = {k: now[k] - self._last[k] for k in self.KEYS}
         self._last = now
         return delta
