@@ -139,11 +139,15 @@ class LinkFaultFilter:
         #: IDs of the last call's frames that did not go on the wire as given (dropped, held,
         #: corrupted): lockstep does not wait for an answer that cannot come
         self.altered: frozenset[int] = frozenset()
+        #: when a list: every faulted frame that went on the wire, in order (lockstep's shadow)
+        self.wire_sink: list[Frame] | None = None
 
     def __call__(self, frames: list[Frame]) -> list[Frame]:
         passed = [f for f in frames if f.frame_id in self._exempt]
         faulted = [f for f in frames if f.frame_id not in self._exempt]
         wire = self.injector.process(self.t_s, faulted)
+        if self.wire_sink is not None:
+            self.wire_sink += wire
         if faulted:
             out = set(wire)
             self.altered = frozenset(f.frame_id for f in faulted if f not in out)
@@ -171,17 +175,28 @@ def link_fault_filter(scenario: Scenario, direction: str) -> LinkFaultFilter | N
 
 
 class LinkEvents:
-    """Increments of a link's E2E counters since the last call (the ECU diagnostics' input)."""
+    """Increments of a link's E2E counters since the last call (the ECU diagnostics' input).
+
+    Counted from the moment it is made (a stop's start), and without the heartbeats' losses:
+    those are the bench's lifecycle traffic, not the ECU's inputs — a Zenoh subscriber may miss
+    the first heartbeats while its routes form, which would otherwise flag the first step.
+    """
 
     KEYS = ("lost", "resyncs", "corrupt", "duplicates", "reordered")
+    LIFECYCLE_FRAMES = ("HeartbeatPlant", "HeartbeatEcu", "HeartbeatMonitor")
 
     def __init__(self, link: Link) -> None:
         self.link = link
-        self._last = dict.fromkeys(self.KEYS, 0)
+        self._last = self._now()
 
-    def __call__(self) -> dict[str, int]:
+    def _now(self) -> dict[str, int]:
         stats = self.link.stats
         now = {k: getattr(stats, k) for k in self.KEYS}
+        now["lost"] -= sum(stats.lost_by_frame.get(n, 0) for n in self.LIFECYCLE_FRAMES)
+        return now
+
+    def __call__(self) -> dict[str, int]:
+        now = self._now()
         delta = {k: now[k] - self._last[k] for k in self.KEYS}
         self._last = now
         return delta
