@@ -45,8 +45,9 @@ def _check_nodes(transport: dict) -> None:
     for frame in SENSOR_FRAMES:
         sent = plant["sent_by_frame"].get(frame, 0)
         assert ecu["by_frame"].get(frame, {}).get("expected", 0) == sent, frame
-    for frame in COMMAND_FRAMES:
-        assert plant["by_frame"][frame]["expected"] == ecu["sent_by_frame"][frame]
+    for frame in COMMAND_FRAMES:  # BrakeCommandMac only with security.authenticate
+        sent = ecu["sent_by_frame"].get(frame, 0)
+        assert plant["by_frame"].get(frame, {}).get("expected", 0) == sent, frame
     injected = transport["injected"]
     assert injected["sensors"]["corrupted"] > 0 and injected["commands"]["corrupted"] > 0
     assert ecu["corrupt"] == injected["sensors"]["corrupted"]

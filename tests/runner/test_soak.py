@@ -1,4 +1,4 @@
-"""The short soak stage of ``make test``: about a minute of realtime ABS stops per link.
+"""The short soak stage of ``make test``: 35 s of realtime ABS stops per link.
 
 Each soak kills the ECU halfway (SIGKILL) and starts a new one, which must join the stop in
 progress; the report must account for every control-path frame, show no crash, and bounded
@@ -17,7 +17,7 @@ from hil_bench.runner.soak import soak_checks
 
 pytestmark = [pytest.mark.network, pytest.mark.soak]
 
-DURATION_S = 55
+DURATION_S = 35  #: the restart at 17.5 s: stops before it, the one it hits, and after it
 
 
 @pytest.mark.parametrize("transport", ["zenoh", pytest.param("can", marks=pytest.mark.multicast)])
@@ -46,10 +46,11 @@ def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
     assert report["stops_run"] >= 3
     assert report["unaccounted_frames"] == 0 and report["stops_accounted"] >= 1
     assert report["frames"]["corrupt"] == 0
-    # A minute cannot tell a slow leak from a high-water mark: this bound catches gross leaks
-    # (> 0.7 MB/s); the soak's own check (20 MB, `make soak`, docs/results/soak.md) is the
-    # leak criterion. Measured here: the Zenoh monitor grows 14-26 MB from the end of the first
-    # road cycle to 55 s (an open item of issue 10), the CAN monitor less.
+    # Half a minute cannot tell a slow leak from a high-water mark: this bound catches gross
+    # leaks (> 2 MB/s after the first road cycle); the soak's own check (20 MB, `make soak`,
+    # docs/results/soak.md) is the leak criterion. Measured: on a quiet machine the Zenoh
+    # monitor grew 14-26 MB from the end of the first road cycle to 55 s (open, issue 10); in 20
+    # 55 s soaks at load 9-18 at most 0.5 MB.
     for proc in report["processes"].values():
         assert proc["rss_growth_mb"] is not None and proc["rss_growth_mb"] < 40
         assert proc["fds_last"] <= proc["fds_first"] + 8

@@ -92,7 +92,7 @@ def test_ecu_dying_mid_stop_stops_the_run_at_once(tmp_path, scenarios_dir):
         _run_cmd(
             scenarios_dir / "abs_dry_asphalt.yaml",
             out,
-            *("--transport", "zenoh", "--mode", "lockstep", "--quiet"),
+            *("--transport", "zenoh", "--mode", "realtime", "--quiet"),
             *("--set", "duration_s=30", "--set", "braking.start_s=20"),
         ),
         stdout=subprocess.PIPE,
@@ -100,11 +100,14 @@ def test_ecu_dying_mid_stop_stops_the_run_at_once(tmp_path, scenarios_dir):
         text=True,
     )
     try:
+        # the realtime plant writes its clock origin as the stop starts (the run folder is
+        # assembled only after the stop, so nothing else shows a stop in progress)
         deadline = time.monotonic() + 60
-        while not (out / "bus.blf").exists() or (out / "bus.blf").stat().st_size < 50_000:
+        while not (out / "plant_clock_stats.json").exists():
             assert run.poll() is None, run.stderr.read() if run.stderr else ""
             assert time.monotonic() < deadline, "the stop did not get going"
             time.sleep(0.05)
+        time.sleep(1.0)  # well inside the 30 s stop
         ecu = [
             pid
             for pid in _processes_of(out)
