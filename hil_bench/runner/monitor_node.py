@@ -38,6 +38,8 @@ from hil_bench.runner.plan import Plan
 DRAIN_TIMEOUT_S = 5.0
 #: ... and this long for the plant's and the ECU's stats files.
 STATS_TIMEOUT_S = 10.0
+#: Period of the monitor's ACTIVE beacon during a stop (its liveness, for any subscriber), s.
+BEACON_PERIOD_S = 0.1
 #: Give up when nothing arrives for this long.
 SILENCE_TIMEOUT_S = 60.0
 #: The merged record of the stop's frames (python-can BLF), for ``hil-bench replay``.
@@ -177,9 +179,13 @@ class MonitorNode:
         drain_until: float | None = None
         while True:
             now = time.monotonic()
-            if now >= next_beat and stop is None:
-                send_heartbeat(link, "monitor", NodeState.INACTIVE)
-                next_beat = now + HEARTBEAT_PERIOD_S
+            if now >= next_beat:  # waiting: every 20 ms; during a stop, a beacon every 0.1 s
+                if stop is None:
+                    send_heartbeat(link, "monitor", NodeState.INACTIVE)
+                    next_beat = now + HEARTBEAT_PERIOD_S
+                else:
+                    send_heartbeat(link, "monitor", NodeState.ACTIVE, stop.index)
+                    next_beat = now + BEACON_PERIOD_S
             if (
                 stop is not None
                 and drain_until is not None
