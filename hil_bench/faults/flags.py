@@ -29,6 +29,8 @@ class FaultFlag(IntFlag):
     STALE_INPUT = 1 << 14  #: no sensor sample for longer than the stale limit
     PLANT_WATCHDOG = 1 << 15  #: the plant reports it holds its safe pressure (commands stale)
     CLOCK_JUMP = 1 << 16  #: plant time went backwards or edges lie in the future (a restart)
+    #: the plant reports commands it rejected (MAC or freshness; its SecurityStatus frame)
+    COMMAND_REJECTED = 1 << 17
 
     SENSOR_DROPOUT = PRESSURE_DROPOUT | DRUM_SPEED_DROPOUT
     ENCODER = EDGE_GAP | EXTRA_EDGE | EDGE_JITTER | ENCODER_DROPOUT | DIRECTION_GLITCH

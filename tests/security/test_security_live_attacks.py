@@ -12,6 +12,7 @@ Inside ``scripts/isolated``.
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import socket
@@ -25,6 +26,7 @@ import pytest
 import yaml
 
 from hil_bench.cli.main import main
+from hil_bench.faults.flags import FLAG_BITS
 from hil_bench.security.keys import KEY_ENV, write_key_file
 
 #: three node processes start per test: slow on a crowded machine, hence the longer timeout
@@ -177,6 +179,13 @@ def test_an_attack_on_the_live_plant_is_rejected_counted_and_safe(
     assert summary["stop"]["wheel_lock_s"] <= clean_run["stop"]["wheel_lock_s"] + 0.005
     ecu_seen = summary["nodes"]["ecu"]["security"]["plant_report"]
     assert ecu_seen[reason] >= 1  # the ECU heard the plant's report (SecurityStatus frame)
+    # ... and its diagnostics flagged it (COMMAND_REJECTED), never before the attack
+    flagged = [
+        float(r["t_s"])
+        for r in csv.DictReader((tmp_path / "run" / "ecu.csv").open())
+        if int(float(r["fault_flags"] or 0)) & FLAG_BITS.COMMAND_REJECTED
+    ]
+    assert flagged and min(flagged) >= attack_s - 0.01
 
 
 def test_a_rogue_ecu_with_another_key_is_refused_and_the_watchdog_holds(scenarios_dir, tmp_path):

@@ -27,6 +27,9 @@ LINK_COUNTER_FLAGS = (
     ("duplicates", F.LINK_DUPLICATE),
     ("reordered", F.LINK_REORDER),
     ("late", F.LINK_DELAY),
+    # the plant's report (SecurityStatus): no degradation of its own, the plant's watchdog
+    # already treats a rejected command as a missing one
+    ("security_rejected", F.COMMAND_REJECTED),
 )
 
 
