@@ -37,11 +37,12 @@ References: R. Merry, M. van de Molengraft, M. Steinbuch, Mechatronics 20(1), 20
 from __future__ import annotations
 
 import math
-import os
 from enum import Enum
 from typing import NamedTuple
 
 import numpy as np
+
+from hil_bench.estimators.jit import jit_enabled, kernel
 
 
 class FitMode(Enum):
@@ -311,20 +312,9 @@ def fit_window(ticks: np.ndarray, positions: np.ndarray, head: int, count: int, 
 # fmt: on
 
 
-def _jit_enabled() -> bool:
-    """numba unless ``HIL_BENCH_JIT=0`` (as :mod:`hil_bench.estimators.xbs_kernels`)."""
-    return os.environ.get("HIL_BENCH_JIT", "1") != "0"
-
-
 #: True when :func:`fit_window` is numba-compiled (cached on disk next to this module).
-COMPILED = False
-if _jit_enabled():
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is in the lock; the Python path is the same
-        pass
-    else:
-        fit_window = njit(cache=True)(fit_window)
-        COMPILED = True
-        # Load (or compile) the machine code now, at import, not inside the first edge's period.
-        fit_window(np.arange(4, dtype=np.int64), np.arange(4.0), 3, 4, 1, 4, 3, -1.0)
+COMPILED = jit_enabled()
+fit_window = kernel(fit_window)
+if COMPILED:
+    # Load (or compile) the machine code now, at import, not inside the first edge's period.
+    fit_window(np.arange(4, dtype=np.int64), np.arange(4.0), 3, 4, 1, 4, 3, -1.0)

@@ -31,9 +31,10 @@ References: slides Part I (eqs. 2–4); Q. Zhang (2002), IEEE TAC 47(3).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
+
+from hil_bench.estimators.jit import jit_enabled, kernel
 
 # fmt: off
 
@@ -308,34 +309,20 @@ def as_step(x, k, z1: float, measured: bool, u: float, vx: float, dt: float, q1:
 # fmt: on
 
 
-def _jit_enabled() -> bool:
-    """numba unless ``HIL_BENCH_JIT=0`` (or numba is not installed)."""
-    return os.environ.get("HIL_BENCH_JIT", "1") != "0"
-
-
 #: True when the kernels below are numba-compiled (cached on disk next to this module).
-COMPILED = False
-if _jit_enabled():
-    try:
-        from numba import njit
-    except ImportError:  # pragma: no cover - numba is in the lock; the Python path is the same
-        pass
-    else:
-        # The period kernels resolve the rhs functions through the module globals at compile
-        # time, so compile the rhs first. No fastmath: the bits stay the Python path's.
-        sa_rhs = njit(cache=True)(sa_rhs)
-        as_rhs = njit(cache=True)(as_rhs)
-        sa_period = njit(cache=True)(sa_period)
-        as_period = njit(cache=True)(as_period)
-        sa_step = njit(cache=True)(sa_step)
-        as_step = njit(cache=True)(as_step)
-        COMPILED = True
-        # Load (or compile) the machine code now, at import: the first call would otherwise do
-        # it inside the first control period (≈ 0.3–2 s: a lockstep plant gives up on a
-        # command after 2 s). One period of each kernel on neutral inputs.
-        _x = np.zeros(X_SIZE)
-        _x[X_W2], _x[X_C], _x[X_D], _x[X_SIGMA], _x[X_V_PREV] = 25.0, 40.0, 10.0, 1.0, np.nan
-        _k = np.array([225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40.0, 2.0, 400.0,
-                       0.0, 50.0, 133.0, 150.0, -10.0, -150.0, -10.0, 1e-3])  # fmt: skip
-        sa_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, True)
-        as_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, False)
+COMPILED = jit_enabled()
+if COMPILED:
+    # The period kernels resolve the rhs functions through the module globals at compile
+    # time, so compile the rhs first. No fastmath: the bits stay the Python path's.
+    sa_rhs, as_rhs = kernel(sa_rhs), kernel(as_rhs)
+    sa_period, as_period = kernel(sa_period), kernel(as_period)
+    sa_step, as_step = kernel(sa_step), kernel(as_step)
+    # Load (or compile) the machine code now, at import: the first call would otherwise do
+    # it inside the first control period (≈ 0.3–2 s: a lockstep plant gives up on a
+    # command after 2 s). One period of each kernel on neutral inputs.
+    _x = np.zeros(X_SIZE)
+    _x[X_W2], _x[X_C], _x[X_D], _x[X_SIGMA], _x[X_V_PREV] = 25.0, 40.0, 10.0, 1.0, np.nan
+    _k = np.array([225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40.0, 2.0, 400.0,
+                   0.0, 50.0, 133.0, 150.0, -10.0, -150.0, -10.0, 1e-3])  # fmt: skip
+    sa_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, True)
+    as_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, False)

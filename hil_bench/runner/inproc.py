@@ -60,7 +60,7 @@ def _direct(assembly: Assembly) -> Exchange:
 def _with_links(
     assembly: Assembly, monitor: Monitor, progress: Progress | None, authenticate: bool = False
 ) -> float:
-    from hil_bench.security.node_link import EcuSecurity, PlantSecurity, link_frames
+    from hil_bench.security.node_link import link_frames, secure_pair
 
     scenario, ecu = assembly.scenario, assembly.ecu
     channel = {"channel": f"inproc-{uuid.uuid4().hex}"}
@@ -78,13 +78,7 @@ def _with_links(
             from hil_bench.security.keys import generate_key
 
             key = generate_key()
-            plant_sec, ecu_sec = PlantSecurity(key), EcuSecurity(key)
-            plant_sec.install(plant_link)
-            ecu_sec.install(ecu_link)
-            plant_sec.begin_stop(0)
-            ecu_sec.enter_stop(0)
-            plant_link.tx_filter = plant_sec.tx(sensors)
-            ecu_link.tx_filter = ecu_sec.tx(commands)
+            plant_sec, ecu_sec = secure_pair(key, plant_link, ecu_link, sensors, commands)
         events = LinkEvents(ecu_link)
         setup = ecu.setup
         inbox = PeriodInbox(

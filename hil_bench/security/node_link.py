@@ -315,3 +315,18 @@ class EcuSecurity:
             "plant_report": dict(self.plant_report),
             "first_report_step": self.first_report_step,
         }
+
+
+def secure_pair(
+    key: bytes, plant_link: Any, ecu_link: Any, sensors: Any | None, commands: Any | None
+) -> tuple[PlantSecurity, EcuSecurity]:
+    """Both ends of a stop (stop 0) on a pair of in-process links, each link's transmit chain
+    ending in the scenario's link faults (``sensors``, ``commands``; None without)."""
+    plant, ecu = PlantSecurity(key), EcuSecurity(key)
+    plant.install(plant_link)
+    ecu.install(ecu_link)
+    plant.begin_stop(0)
+    ecu.enter_stop(0)
+    plant_link.tx_filter = plant.tx(sensors)
+    ecu_link.tx_filter = ecu.tx(commands)
+    return plant, ecu

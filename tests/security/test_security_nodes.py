@@ -15,13 +15,7 @@ from hil_bench.cli.main import main
 from hil_bench.io.link import open_link
 from hil_bench.messages import BrakeCommand
 from hil_bench.security.keys import KEY_ENV, generate_key
-from hil_bench.security.node_link import (
-    EcuSecurity,
-    PlantSecurity,
-    decode_status,
-    encode_status,
-    link_frames,
-)
+from hil_bench.security.node_link import decode_status, encode_status, link_frames, secure_pair
 
 SHORT = ["--set", "duration_s=0.6", "--quiet"]
 AUTH = ["--set", "security.authenticate=true"]
@@ -108,13 +102,7 @@ def test_the_plant_reports_rejections_to_the_ecu():
         open_link("inproc", channel, role="ecu", **link_frames("ecu")) as ecu_link,
         open_link("inproc", channel, publish=["BrakeCommand"]) as forger,
     ):
-        plant, ecu = PlantSecurity(key), EcuSecurity(key)
-        plant.install(plant_link)
-        ecu.install(ecu_link)
-        plant.begin_stop(0)
-        ecu.enter_stop(0)
-        plant_link.tx_filter = plant.tx(None)
-        ecu_link.tx_filter = ecu.tx(None)
+        plant, ecu = secure_pair(key, plant_link, ecu_link, None, None)
         ecu.step = 0
         ecu_link.send(BrakeCommand(step=0, pressure_cmd_bar=10.0))
         forger.send(BrakeCommand(step=1, pressure_cmd_bar=150.0))  # no PDU at all
