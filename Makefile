@@ -24,8 +24,13 @@ demo: $(STAMP)
 	scripts/isolated $(BIN)/hil-bench run scenarios/abs_dry_asphalt.yaml --transport zenoh \
 		--mode lockstep --out runs/demo --rerun save
 
+# Two stages: the tests that may share the machine run on $(TEST_WORKERS) workers (pytest-xdist);
+# those marked `serial` (realtime runs, soaks, the default endpoints) then run one at a time, so
+# that no other test's load or port enters their timing.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	scripts/isolated $(BIN)/python -m pytest -q -ra
+	scripts/isolated $(BIN)/python -m pytest -q -ra -m "not serial" -n $(TEST_WORKERS)
+	scripts/isolated $(BIN)/python -m pytest -q -ra -m serial
 
 bench: $(STAMP)
 	scripts/isolated $(BIN)/hil-bench bench all

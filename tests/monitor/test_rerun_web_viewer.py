@@ -5,7 +5,7 @@ resolves: RerunSink in ``serve-web`` mode streaming a short synthetic ABS stop i
 batches while the page is open; and the demo stop's own ``run.rrd`` served from the file by
 ``rerun --serve-web`` on loopback. Chromium is driven over the DevTools protocol on a pipe
 (``--remote-debugging-pipe``: NUL-terminated JSON on fds 3 and 4, no websocket client needed);
-``--screenshot`` would fire before the wasm viewer has loaded. From 15 s after navigation the
+``--screenshot`` would fire before the wasm viewer has loaded. From 10 s after navigation the
 page is captured every few seconds until the series colours of the blueprint are on screen
 (the software-rendered viewer takes far longer on a loaded machine), and must be by the end.
 Set ``HIL_BENCH_SCREENSHOT=PATH`` (synthetic stop) or ``HIL_BENCH_DEMO_SCREENSHOT=PATH`` (demo
@@ -49,7 +49,7 @@ pytestmark = [
 ]
 
 WIDTH, HEIGHT = 1600, 1000
-CAPTURE_AFTER_S = 15.0  # DESIGN §8: capture 10–20 s after navigation ...
+CAPTURE_AFTER_S = 10.0  # DESIGN §8: capture 10–20 s after navigation ...
 CAPTURE_UNTIL_S = 150.0  # ... and again until the traces are drawn (a loaded 2-core machine)
 CAPTURE_EVERY_S = 5.0
 

@@ -24,6 +24,7 @@ from hil_bench.io.ports import bound_endpoint, isolated_overrides
 IN_NETNS = os.environ.get("HIL_BENCH_NETNS") == "1"
 pytestmark = [
     pytest.mark.network,
+    pytest.mark.serial,
     pytest.mark.skipif(not IN_NETNS, reason="default endpoints: only inside scripts/isolated"),
 ]
 WAIT_S = 60.0

@@ -139,6 +139,7 @@ def test_lost_period_markers_in_can_lockstep_never_wait(scenarios_dir, tmp_path,
     _same_as_fast(fast_runs, MARKER_LOSS, out)
 
 
+@pytest.mark.serial
 @pytest.mark.multicast
 def test_bus_off_in_realtime_is_detected_on_the_ecu_clock(scenarios_dir, tmp_path):
     out = tmp_path / "can_rt"

@@ -128,6 +128,7 @@ def test_replay_bad_input_exits_2(tmp_path, scenarios_dir, capsys):
     assert ".blf" in capsys.readouterr().err
 
 
+@pytest.mark.serial
 def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
     out = tmp_path / "rt"
     main(
@@ -150,6 +151,7 @@ def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
     assert timing["deadline_misses"] is not None
 
 
+@pytest.mark.serial
 @pytest.mark.multicast
 def test_plant_watchdog_takes_over_from_a_silenced_ecu(tmp_path, scenarios_dir):
     """Realtime plant + ECU over CAN; the ECU is killed mid-stop: safe pressure, flagged."""
@@ -237,6 +239,7 @@ def test_services_as_plain_processes_through_a_router(tmp_path, scenarios_dir, i
     assert json.loads((out / "summary.json").read_text())["transport"]["lost"] == 0
 
 
+@pytest.mark.serial
 def test_ecu_restart_fault_in_a_realtime_run(tmp_path, scenarios_dir):
     """process_restart: the supervisor kills the ECU mid-stop; the plant's watchdog holds the safe
     pressure, the new ECU joins the stop in progress and detects the restart."""

@@ -15,7 +15,7 @@ import pytest
 from hil_bench.cli.main import main
 from hil_bench.runner.soak import soak_checks
 
-pytestmark = [pytest.mark.network, pytest.mark.soak]
+pytestmark = [pytest.mark.network, pytest.mark.soak, pytest.mark.serial]
 
 DURATION_S = 35  #: the restart at 17.5 s: stops before it, the one it hits, and after it
 

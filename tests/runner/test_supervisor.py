@@ -86,6 +86,7 @@ def test_monitor_failing_at_start_up_is_named_with_its_error(tmp_path, scenarios
     assert _processes_of(out) == []
 
 
+@pytest.mark.serial
 def test_ecu_dying_mid_stop_stops_the_run_at_once(tmp_path, scenarios_dir):
     out = tmp_path / "run"
     run = subprocess.Popen(
