@@ -30,7 +30,12 @@ from hil_bench.faults.flags import FLAG_BITS
 from hil_bench.security.keys import KEY_ENV, write_key_file
 
 #: three node processes start per test: slow on a crowded machine, hence the longer timeout
-pytestmark = [pytest.mark.network, pytest.mark.multicast, pytest.mark.serial, pytest.mark.timeout(900)]
+pytestmark = [
+    pytest.mark.network,
+    pytest.mark.multicast,
+    pytest.mark.serial,
+    pytest.mark.timeout(900),
+]
 
 ACTOR = Path(__file__).with_name("can_actor.py")
 COMMAND_ID, MAC_ID, PERIOD_END_ID = 0x080, 0x081, 0x121
