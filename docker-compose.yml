@@ -65,6 +65,7 @@ services:
 
   ecu:
     <<: *node
+    cap_add: [SYS_NICE]  # realtime mode: the loop's SCHED_FIFO (transport.priority, docs/architecture.md)
     environment:
       <<: *node-env
       HIL_BENCH_ZENOH_CONFIG: /certs/ecu.json5
@@ -90,6 +91,7 @@ services:
 
   plant:
     <<: *node
+    cap_add: [SYS_NICE]  # realtime mode: the loop's SCHED_FIFO (transport.priority, docs/architecture.md)
     depends_on: [zenoh-router, ecu, monitor]
     environment:
       <<: *node-env

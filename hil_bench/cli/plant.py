@@ -29,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_bench.cli.keygen import node_key
     from hil_bench.cli.run import load_node_plan
     from hil_bench.errors import InputError
+    from hil_bench.runner import priority
     from hil_bench.runner.plant_node import PlantNode
 
     wait_for = tuple(n.strip() for n in args.wait_for.split(",") if n.strip())
@@ -41,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
                 repr(name),
             )
     plan = load_node_plan(args)
-    key = node_key(args, plan.scenario(args.first_stop))
+    scenario = plan.scenario(args.first_stop)
+    priority.for_loop_node(scenario)  # before the link opens: its threads inherit it
+    key = node_key(args, scenario)
     for stats in PlantNode(plan, wait_for, args.first_stop, key=key).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))
     return 0

@@ -582,6 +582,15 @@ class Transport(Section):
         "each period's command; realtime: paced by the wall clock",
         json_schema_extra={"default": "`fast` (inproc), `lockstep` (zenoh, can)"},
     )
+    priority: Int = Field(
+        default=50,
+        ge=0,
+        le=99,
+        description="realtime mode: the plant's and the ECU's Linux SCHED_FIFO priority (the "
+        "loop; the monitor stays at normal priority); 0: normal scheduling. Refused without "
+        "the privilege (CAP_SYS_NICE): the node warns and runs at normal priority "
+        "(summary.json nodes.*.scheduler)",
+    )
     zenoh: Zenoh = Field(default_factory=Zenoh, description="Zenoh settings (kind: zenoh)")
     can: Can = Field(default_factory=Can, description="CAN settings (kind: can)")
 

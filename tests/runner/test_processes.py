@@ -144,8 +144,22 @@ def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
             *SHORT,
         ]
     )
-    timing = json.loads((out / "summary.json").read_text())["timing"]
+    summary = json.loads((out / "summary.json").read_text())
+    timing = summary["timing"]
     assert timing["realtime_factor"] > 0  # how close to 1: `hil-bench bench closed-loop`
+    # the loop at transport.priority's SCHED_FIFO 50 where the machine allows it (priority.py)
+    permitted = (
+        subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))",
+            ]
+        ).returncode
+        == 0
+    )
+    for node in ("plant", "ecu"):
+        assert summary["nodes"][node]["scheduler"] == ("fifo 50" if permitted else "other")
     for key in ("loop_lateness_ms", "event_latency_ms", "command_round_trip_ms"):
         assert timing[key]["p50"] is not None and timing[key]["max"] >= timing[key]["p50"]
     assert timing["deadline_misses"] is not None

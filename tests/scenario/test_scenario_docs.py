@@ -84,6 +84,7 @@ def test_every_numeric_key_has_a_unit_or_is_dimensionless_by_name() -> None:
         "burst_frames",
         "hop_limit",
         "port",
+        "priority",  # a SCHED_FIFO level, 0-99
     }
     text = DOC.read_text(encoding="utf-8")
     rows = re.findall(

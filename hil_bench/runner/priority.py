@@ -1,0 +1,62 @@
+"""Real-time scheduling of the loop's processes, the plant and the ECU, in realtime mode.
+
+At normal priority (Linux SCHED_OTHER) a node shares the cores with every other runnable
+process, so the loop's timing is the machine's load: with four other sessions' tests running
+on this 2-core VM (load average ≈ 5), the default ABS stop over CAN in realtime missed 2 047
+deadlines (lateness p99 15.9 ms, command round trip p99 148 ms) and did not end in its
+duration; with the plant and the ECU under SCHED_FIFO 50, in the same minute, it missed 1
+(p99 0.09 ms, round trip p99 0.72 ms) and braked as in fast mode (efficiency 0.922).
+HIL rigs run their loop at a real-time priority for this reason (PREEMPT_RT practice: a
+SCHED_FIFO priority below the kernel's interrupt threads, 50). The monitor stays at normal
+priority: observation yields to the loop (DESIGN §10). Linux throttles real-time tasks to 95 %
+of each second (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot freeze
+the host; the plant sleeps to ≈ 200 µs before each deadline, so it spins 20 % of a core at most.
+
+A thread inherits the policy of the thread that starts it: :func:`apply` runs before a node
+opens its link, so the link's receive threads (python-can's, Zenoh's runtime) share it.
+Without the privilege (CAP_SYS_NICE or an RLIMIT_RTPRIO, e.g. in an unprivileged container)
+the node runs at normal priority and says so; its stats record what it ran at.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from hil_bench.scenario.schema import Scenario
+
+
+def apply(priority: int) -> str:
+    """Run the calling process's main thread (and the threads it starts) under SCHED_FIFO at
+    ``priority``; 0 keeps normal scheduling. Returns :func:`describe`, and warns on stderr when
+    the priority is refused."""
+    if priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as exc:
+            print(
+                f"warning: SCHED_FIFO {priority} refused ({exc.strerror}): the loop runs at "
+                "normal priority, its timing shares the machine's load (transport.priority, "
+                "hil_bench/runner/priority.py)",
+                file=sys.stderr,
+            )
+    return describe()
+
+
+def describe() -> str:
+    """The calling thread's scheduling: ``fifo 50``, ``other``."""
+    policy = os.sched_getscheduler(0)
+    if policy == os.SCHED_FIFO:
+        return f"fifo {os.sched_getparam(0).sched_priority}"
+    if policy == os.SCHED_RR:
+        return f"rr {os.sched_getparam(0).sched_priority}"
+    return "other"
+
+
+def for_loop_node(scenario: Scenario) -> str:
+    """A plant or ECU process: the scenario's ``transport.priority`` in realtime mode; lockstep
+    waits for every frame whatever the load, so it keeps normal scheduling."""
+    transport = scenario.transport
+    return apply(transport.priority if transport.mode == "realtime" else 0)
