@@ -70,6 +70,8 @@ class AugmentedStateParams:
     lambda_dot: str = SwitchedAdaptiveParams.lambda_dot
     z1_deadzone_mps2: float = SwitchedAdaptiveParams.z1_deadzone_mps2
     max_substeps: int = SwitchedAdaptiveParams.max_substeps
+    xbs_min: float = SwitchedAdaptiveParams.xbs_min  #: range of the reported ẑ2 (shared)
+    xbs_max: float = SwitchedAdaptiveParams.xbs_max
 
     def __post_init__(self) -> None:
         complete_and_check_common(self)
@@ -113,6 +115,8 @@ class AugmentedStateObserver(SwitchedAdaptiveObserver):
             lambda_dot=params.lambda_dot,
             z1_deadzone_mps2=params.z1_deadzone_mps2,
             max_substeps=params.max_substeps,
+            xbs_min=params.xbs_min,
+            xbs_max=params.xbs_max,
         )
         super().__init__(shared, rig)
 

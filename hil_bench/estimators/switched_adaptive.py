@@ -34,7 +34,16 @@ Options beyond the slides:
     adaptation stop (the observer predicts with λ̇ = 0). With noisy z1, K(t, y)(y − ŵ1)
     rectifies the noise (E[y·n] = σ_n² ≠ 0) and drifts ŵ2 while nothing excites the observer.
   * a projection of θ̂ on a box that contains every road preset (always on; a standard
-    robustness modification of (3b), inactive while θ̂ stays inside).
+    robustness modification of (3b), inactive while θ̂ stays inside). Where it acts it moves ŵ
+    by Υ Δθ with θ̂: the injection of (3a) is Υ θ̂̇ for any law of θ̂, so Zhang's
+    η = w̃ − Υ θ̃ is unchanged by the projection. Clamping θ̂ alone broke that cancellation on
+    every bound hit and ŵ ran away (μ-jump dry → wet on the ECU's z1: ẑ2 to 230, XBS RMSE
+    11.8 → 0.78 with ŵ moved along; docs/estimators_xbs.md);
+  * the reported ẑ2 is clamped to ``[xbs_min, xbs_max]``, a range that contains the XBS of every
+    road preset (Burckhardt: −c3 ≤ z2 ≤ c1·c2 − c3, i.e. [−0.67, 30.2]); the state is not
+    touched (projecting ŵ2 instead made the wet → dry jump worse: 1.5 → 2.8). An unclamped
+    |ẑ2| ≥ ``XBS_DIVERGED`` counts as a divergence: the observer restarts like on a non-finite
+    state (the clamp would otherwise hide it from the ECU's plausibility guard).
   * normalised adaptation, Γ(t) = Γ / (1 + ν |Υ₁|²) used alike in (3a) and (3b) — Zhang's
     cancellation η = w̃ − Υ θ̃, η̇ = (A − KC) η holds for any Γ(t) used consistently. It bounds
     the adaptive injection ΥΓΥᵀCᵀ by λ_max(Γ)/ν: one outlier of the Part II estimate (z1 = −167
@@ -70,6 +79,11 @@ from hil_bench.estimators import xbs_kernels as kern
 from hil_bench.estimators.xbs_model import XbsRig
 
 LAMBDA_DOT_MODES = ("slides", "exact")
+#: Range of the reported XBS: Burckhardt's z2 = c1·c2·e^{−c2|λ|} − c3 lies in [−c3, c1·c2 − c3];
+#: over the road presets that is [−0.67 (dry cobblestone), 30.2 (dry asphalt)], rounded out.
+XBS_MIN, XBS_MAX = -1.0, 31.0
+#: An unclamped |ẑ2| at least this is a diverged observer (no tyre comes near it): restart.
+XBS_DIVERGED = 1e3
 
 
 def check_gain_conditions(k1_pos: float, k2_pos: float, k1_neg: float, k2_neg: float) -> None:
@@ -157,6 +171,8 @@ class SwitchedAdaptiveParams:
     lambda_dot: str = "exact"  #: "exact" ((z1 − λ v̇_x)/v_x) or "slides" (λ̇ ≈ z1/v_x)
     z1_deadzone_mps2: float = 0.0  #: |λ̇ v_x| below this: no innovation, no adaptation
     max_substeps: int = 40  #: cap on RK4 sub-steps per control period (CPU bound)
+    xbs_min: float = XBS_MIN  #: the reported ẑ2 is clamped to [xbs_min, xbs_max] ...
+    xbs_max: float = XBS_MAX  #: ... (contains every road preset's XBS range)
 
     def __post_init__(self) -> None:
         complete_and_check_common(self)
@@ -168,6 +184,9 @@ class SwitchedAdaptiveParams:
                 "Γ = [[gamma_cc, gamma_cd], [gamma_cd, gamma_dd]] must be symmetric positive "
                 f"definite, got gamma_cc={g11}, gamma_dd={g22}, gamma_cd={g12}"
             )
+        lo, hi = self.xbs_min, self.xbs_max
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"xbs_min < xbs_max must be finite, got {lo!r}, {hi!r}")
         nu = self.gamma_normalisation_s4_per_m2
         if not (math.isfinite(nu) and nu >= 0):
             raise ValueError(f"gamma_normalisation_s4_per_m2 must be >= 0, got {nu!r}")
@@ -202,7 +221,7 @@ class XbsEstimate(NamedTuple):
     """
 
     z1_hat: float  #: estimated wheel acceleration offset ẑ1 = ŵ1, m/s²
-    xbs_hat: float  #: estimated XBS ẑ2 = ŵ2 − (ĉ/a) ŵ1
+    xbs_hat: float  #: estimated XBS ẑ2 = ŵ2 − (ĉ/a) ŵ1, clamped to [xbs_min, xbs_max]
     theta_c: float  #: ĉ
     theta_d: float  #: d̂
     gain_branch: int  #: σ, +1 or −1: which gain of (4) is active
@@ -256,6 +275,7 @@ class SwitchedAdaptiveObserver:
         self._min_speed = params.min_speed_mps
         self._valid_speed = params.valid_min_speed_mps
         self._valid_edge = params.valid_max_edge_interval_s
+        self._xbs_min, self._xbs_max = float(params.xbs_min), float(params.xbs_max)
         constants = [0.0] * xbs_kernels.K_SIZE
         for index, value in (
             (kern.K_A, a),
@@ -377,16 +397,23 @@ class SwitchedAdaptiveObserver:
         u = float(u_papers) if _isfinite(u_papers) else 0.0
         z1 = float(z1_mps2) if measured else 0.0
         r = self._kernel(self._x, self._k, z1, measured, u, float(vx_mps), float(dt_s), q1, adapt)
-        if r[5] < 0:
-            # numerical failure (a burst of implausible inputs): restart from the measurement
+        if r[5] < 0 or not -XBS_DIVERGED < r[1] < XBS_DIVERGED:
+            # numerical failure or divergence (a burst of implausible inputs): restart from the
+            # measurement
             self.restarts += 1
             self.reset(z1 if measured else float(self._x[kern.X_W1]))
             return self._last
         self.substeps = r[5]
         self._u = u
         self._ran = True
+        xbs = r[1]
+        if xbs < self._xbs_min:
+            xbs = self._xbs_min
+        elif xbs > self._xbs_max:
+            xbs = self._xbs_max
         est = _new_estimate(
-            XbsEstimate, (*r[:5], False, trusted and not self._fresh, adapt and measured)
+            XbsEstimate,
+            (r[0], xbs, r[2], r[3], r[4], False, trusted and not self._fresh, adapt and measured),
         )
         self._fresh = False
         self._last = est
@@ -399,8 +426,9 @@ class SwitchedAdaptiveObserver:
         x = self._x
         w1, w2, c, d = (float(x[i]) for i in (kern.X_W1, kern.X_W2, kern.X_C, kern.X_D))
         sigma = int(x[kern.X_SIGMA])
-        # slides: inverse change of coordinates ẑ2 = ŵ2 − (ĉ/a) ŵ1
-        return XbsEstimate(w1, w2 - c / self._a * w1, c, d, sigma, frozen, False, False)
+        # slides: inverse change of coordinates ẑ2 = ŵ2 − (ĉ/a) ŵ1, clamped to the XBS range
+        xbs = min(max(w2 - c / self._a * w1, self._xbs_min), self._xbs_max)
+        return XbsEstimate(w1, xbs, c, d, sigma, frozen, False, False)
 
 
 _isfinite = math.isfinite

@@ -139,15 +139,22 @@ def sa_period(w1: float, w2: float, c: float, d: float,
         u12 = u12 + h6 * (a6 + 2 * b6 + 2 * c6 + d6)
         u21 = u21 + h6 * (a7 + 2 * b7 + 2 * c7 + d7)
         u22 = u22 + h6 * (a8 + 2 * b8 + 2 * c8 + d8)
-        # projection of θ̂ on its box (a standard robustness modification of (3b))
+        # projection of θ̂ on its box (a standard robustness modification of (3b)), moving ŵ
+        # by Υ Δθ with it: the injection of (3a) is Υ θ̂̇, so η = w̃ − Υ θ̃ is unchanged
+        dc = dd = 0.0
         if c < c_min:
-            c = c_min
+            dc = c_min - c
         elif c > c_max:
-            c = c_max
+            dc = c_max - c
         if d < d_min:
-            d = d_min
+            dd = d_min - d
         elif d > d_max:
-            d = d_max
+            dd = d_max - d
+        if dc != 0.0 or dd != 0.0:
+            c = c + dc
+            d = d + dd
+            w1 = w1 + (u11 * dc + u12 * dd)
+            w2 = w2 + (u21 * dc + u22 * dd)
         t = dt if h == dt - t else t + h
         n += 1
     return w1, w2, c, d, u11, u12, u21, u22, n

@@ -20,8 +20,19 @@ from hil_bench.estimators.xbs_model import XbsRig
 
 RIG = XbsRig.from_bar(0.30, 1.2, 3000.0, 20.0)
 DT = 1e-3
-#: the valid range off, so the observers adapt everywhere, as the previous implementation did
-ALWAYS = {"valid_min_speed_mps": 0.0}
+#: the valid range off, so the observers adapt everywhere, as the previous implementation did;
+#: the reported XBS unclamped (the previous implementation had no range)
+UNCLAMPED = {"xbs_min": -1e9, "xbs_max": 1e9}
+#: ... and the θ box open: the previous implementation's projection clamped θ̂ alone, the
+#: kernels move ŵ along (test_projection_keeps_zhangs_cancellation)
+ALWAYS = {
+    "valid_min_speed_mps": 0.0,
+    **UNCLAMPED,
+    "theta_c_min": -1e6,
+    "theta_c_max": 1e6,
+    "theta_d_min": -1e6,
+    "theta_d_max": 1e6,
+}
 
 
 class LegacyObserver:
@@ -165,10 +176,10 @@ def test_kernel_gives_the_previous_implementation_bit_for_bit() -> None:
 
 
 def test_baseline_kernel_gives_the_previous_implementation_bit_for_bit() -> None:
-    new = AugmentedStateObserver(AugmentedStateParams(nominal_road="wet_asphalt"), RIG)
+    new = AugmentedStateObserver(AugmentedStateParams(nominal_road="wet_asphalt", **UNCLAMPED), RIG)
     c, d = new.baseline_params.theta_nominal
     params = SwitchedAdaptiveParams(theta0_c=c, theta0_d=d, theta_c_min=c, theta_c_max=c,
-                                    theta_d_min=d, theta_d_max=d)  # fmt: skip
+                                    theta_d_min=d, theta_d_max=d, **UNCLAMPED)  # fmt: skip
     old = LegacyObserver(params, RIG, adapt=False)
     for z1, u, vx, slip, vx_dot in abs_like_inputs(seed=8):
         assert new.step(z1, u, vx, DT, slip, vx_dot).xbs_hat == old.step(
@@ -275,3 +286,36 @@ def test_adaptive_observer_at_equilibrium_keeps_theta_and_integrates_upsilon() -
         exact = _linear_solution(a_kc, psi[:, col], np.zeros(2), 100 * DT)
         got = np.array(obs.upsilon)[:, col]
         assert np.allclose(got, exact, rtol=1e-7, atol=1e-12)
+
+
+def _one_period(box: tuple[float, float, float, float]):
+    """One period of (3a)–(3c) from a state with Υ ≠ 0 and a large innovation, in one sub-step
+    (ρ·dt < 1), with the θ box ``box`` = (c_min, c_max, d_min, d_max)."""
+    a, b = RIG.a_mps2, RIG.b_mps2_per_pa
+    p = SwitchedAdaptiveParams()
+    state = (5.0, 12.0, 24.0, 12.0, 0.4, -0.05, 0.02, 0.01)  # ŵ, θ̂, Υ
+    y0, y1, q, v, u = -30.0, -40.0, 0.5, 20.0, 2e6  # z1 far below ŵ1: θ̂ moves fast
+    rate_y = max(abs(y0 - q), abs(y1 - q)) / v * 133.0
+    return xbs_kernels.sa_period(
+        *state, DT, y0, y1, q, q, v, v, u, p.k1_pos, p.k2_pos, True, True, rate_y,
+        a, -b, -b / a, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40, *box,
+    )  # fmt: skip
+
+
+def test_projection_keeps_zhangs_cancellation() -> None:
+    """The projection moves ŵ by Υ Δθ with θ̂: ŵ − Υ θ̂ — the part of η = w̃ − Υ θ̃ the observer
+    holds — is the same as without the box, θ̂ is the clamped one and Υ is untouched."""
+    free = _one_period((-1e6, 1e6, -1e6, 1e6))
+    assert free[8] == 1  # one sub-step: the projection acts once, at its end
+    c_free, d_free = free[2], free[3]
+    box = (c_free + 3.0, 1e6, -1e6, d_free - 2.0)  # both bounds cut: ĉ up by 3, d̂ down by 2
+    held = _one_period(box)
+    assert (held[2], held[3]) == pytest.approx((c_free + 3.0, d_free - 2.0), abs=1e-12)
+    assert held[4:8] == free[4:8]
+    u11, u12, u21, u22 = free[4:8]
+
+    def w_minus_upsilon_theta(r):
+        return (r[0] - (u11 * r[2] + u12 * r[3]), r[1] - (u21 * r[2] + u22 * r[3]))
+
+    assert w_minus_upsilon_theta(held) == pytest.approx(w_minus_upsilon_theta(free), abs=1e-9)
+    assert held[0] != free[0]  # ŵ did move (Υ ≠ 0)

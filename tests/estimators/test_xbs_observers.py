@@ -223,9 +223,12 @@ def test_converges_on_dry_asphalt_and_identifies_theta() -> None:
     assert rms(np.subtract(w2_hat, w2_true)) < 0.04
     assert np.std(w2_true) > 1.0  # the run does excite w2
     final = rows[-1][1][0]
-    # measured: ĉ = 24.02 (true 23.99), d̂ = 12.55 (true 12.47), from (40, 10)
+    # measured: ĉ = 23.88 (true 23.99), d̂ = 13.78 (true 12.47), from (40, 10). d is weakly
+    # identifiable and still drifts towards the truth (13.58 at 6 s); with the box open it is
+    # 14.28. The 12.55 measured before came from the projection clamping θ̂ alone on its bound
+    # hit at the start, which broke Zhang's cancellation (see the kernel's projection).
     assert final.theta_c == pytest.approx(c, rel=0.01)
-    assert final.theta_d == pytest.approx(d, rel=0.03)
+    assert final.theta_d == pytest.approx(d, rel=0.12)
 
 
 @pytest.mark.parametrize("name", ["wet_asphalt", "dry_cobblestone"])
@@ -344,3 +347,42 @@ def test_excitation_during_ramps_is_persistent() -> None:
         if k > 400:
             lows.append(mon.eigenvalues()[0])
     assert min(lows) > 1e-3
+
+
+# --- the range of the reported XBS -----------------------------------------------------------
+
+
+def test_xbs_range_contains_every_road_preset() -> None:
+    """[xbs_min, xbs_max] holds dμ/dλ of every preset over all slips (the plant's tyre)."""
+    p = SwitchedAdaptiveParams()
+    slips = np.linspace(-1.0, 1.0, 4001)
+    for name, road in tyre.ROAD_PRESETS.items():
+        values = [tyre.xbs(float(s), road) for s in slips]
+        assert p.xbs_min <= min(values) and max(values) <= p.xbs_max, name
+    assert AugmentedStateParams().xbs_min == p.xbs_min  # the baseline shares the range
+
+
+def test_reported_xbs_is_clamped_but_the_state_is_not() -> None:
+    """An estimate beyond the range is reported at its bound; ŵ keeps its own value (projecting
+    ŵ2 made the wet → dry μ-jump worse), so the observer's dynamics are those of (3)."""
+    obs = SwitchedAdaptiveObserver(SwitchedAdaptiveParams(xbs0=45.0), RIG)
+    assert obs.last.xbs_hat == 31.0
+    w1, w2 = obs.w_hat
+    assert w2 - obs.last.theta_c / RIG.a_mps2 * w1 == pytest.approx(45.0)
+    est = obs.step(0.0, 0.0, 20.0, DT)  # y = ŵ1 = 0: nothing moves
+    assert est.xbs_hat == 31.0 and obs.restarts == 0
+    low = SwitchedAdaptiveObserver(SwitchedAdaptiveParams(xbs0=-5.0, xbs_min=-2.0), RIG)
+    assert low.last.xbs_hat == -2.0
+    with pytest.raises(ValueError, match="xbs_min < xbs_max"):
+        SwitchedAdaptiveParams(xbs_min=3.0, xbs_max=2.0)
+
+
+def test_a_diverged_estimate_restarts_the_observer() -> None:
+    """|ẑ2| ≥ 1e3 before the clamp is a divergence: restart, as on a non-finite state (the clamp
+    would hide it from the ECU's plausibility guard)."""
+    obs = SwitchedAdaptiveObserver(SwitchedAdaptiveParams(), RIG)
+    obs.reset(0.0)
+    obs._x[1] = 5e3  # ŵ2 far beyond any tyre
+    est = obs.step(1.0, 0.0, 20.0, DT)
+    assert obs.restarts == 1
+    assert est.xbs_hat == SwitchedAdaptiveParams().xbs0 and not est.valid
