@@ -58,8 +58,9 @@ classical RK4 in sub-steps of length h with h·ρ ≤ 1, where ρ = max|λ̇|·m
 injection ΥΓΥᵀCᵀC), re-evaluated before every sub-step because Υ can grow within a period.
 Explicit Euler at 1 ms is unstable at low speed (|λ̇| grows like 1/v_x); RK4 is stable up to
 h·ρ ≈ 2.8 on the real axis, so the margin is ~2.8x and the local error ~(hρ)⁵/120. Should the
-state still become non-finite (a burst of implausible inputs), the observer restarts from the
-measurement and counts it in ``restarts``.
+state still become non-finite (a burst of implausible inputs), the observer restarts ŵ from the
+measurement, keeps θ̂ (bounded by the projection, it is not what diverged) and counts it in
+``restarts``.
 
 References: slides Part I; Q. Zhang (2002), Adaptive observer for MIMO linear time-varying
 systems, IEEE TAC 47(3); T.B. Hoàng et al. (2014), IEEE TCST 22(6); P. Ioannou, J. Sun (1996),
@@ -398,10 +399,14 @@ class SwitchedAdaptiveObserver:
         z1 = float(z1_mps2) if measured else 0.0
         r = self._kernel(self._x, self._k, z1, measured, u, float(vx_mps), float(dt_s), q1, adapt)
         if r[5] < 0 or not -XBS_DIVERGED < r[1] < XBS_DIVERGED:
-            # numerical failure or divergence (a burst of implausible inputs): restart from the
-            # measurement
+            # numerical failure or divergence (a burst of implausible inputs): restart ŵ from the
+            # measurement. θ̂ is kept: the projection holds it finite and inside its box, so it
+            # is not what diverged, and it is the road learnt so far (snow: XBS RMSE 6.04 → 5.88)
             self.restarts += 1
-            self.reset(z1 if measured else float(self._x[kern.X_W1]))
+            x = self._x
+            self.reset(
+                z1 if measured else float(x[kern.X_W1]), (float(x[kern.X_C]), float(x[kern.X_D]))
+            )
             return self._last
         self.substeps = r[5]
         self._u = u

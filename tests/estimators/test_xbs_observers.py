@@ -377,12 +377,17 @@ def test_reported_xbs_is_clamped_but_the_state_is_not() -> None:
         SwitchedAdaptiveParams(xbs_min=3.0, xbs_max=2.0)
 
 
-def test_a_diverged_estimate_restarts_the_observer() -> None:
+def test_a_diverged_estimate_restarts_the_observer_and_keeps_theta() -> None:
     """|ẑ2| ≥ 1e3 before the clamp is a divergence: restart, as on a non-finite state (the clamp
-    would hide it from the ECU's plausibility guard)."""
+    would hide it from the ECU's plausibility guard). ŵ restarts from the measurement, θ̂ —
+    bounded by its box, not what diverged — is kept."""
     obs = SwitchedAdaptiveObserver(SwitchedAdaptiveParams(), RIG)
-    obs.reset(0.0)
+    obs.reset(0.0, theta0=(90.0, 6.0))
     obs._x[1] = 5e3  # ŵ2 far beyond any tyre
     est = obs.step(1.0, 0.0, 20.0, DT)
-    assert obs.restarts == 1
-    assert est.xbs_hat == SwitchedAdaptiveParams().xbs0 and not est.valid
+    assert obs.restarts == 1 and not est.valid
+    assert est.xbs_hat == pytest.approx(SwitchedAdaptiveParams().xbs0)
+    assert est.z1_hat == 1.0 and (est.theta_c, est.theta_d) == pytest.approx((90.0, 6.0), abs=1e-2)
+    with np.errstate(over="ignore", invalid="ignore"):
+        est = obs.step(1e200, 0.0, 20.0, DT)  # a non-finite state: the same restart
+    assert obs.restarts == 2 and (est.theta_c, est.theta_d) == pytest.approx((90.0, 6.0), abs=1e-2)
