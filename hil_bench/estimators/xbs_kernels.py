@@ -143,16 +143,14 @@ def sa_period(w1: float, w2: float, c: float, d: float,
         # by Υ Δθ with it: the injection of (3a) is Υ θ̂̇, so η = w̃ − Υ θ̃ is unchanged
         dc = dd = 0.0
         if c < c_min:
-            dc = c_min - c
+            dc, c = c_min - c, c_min
         elif c > c_max:
-            dc = c_max - c
+            dc, c = c_max - c, c_max
         if d < d_min:
-            dd = d_min - d
+            dd, d = d_min - d, d_min
         elif d > d_max:
-            dd = d_max - d
+            dd, d = d_max - d, d_max
         if dc != 0.0 or dd != 0.0:
-            c = c + dc
-            d = d + dd
             w1 = w1 + (u11 * dc + u12 * dd)
             w2 = w2 + (u21 * dc + u22 * dd)
         t = dt if h == dt - t else t + h

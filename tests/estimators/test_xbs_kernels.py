@@ -310,7 +310,7 @@ def test_projection_keeps_zhangs_cancellation() -> None:
     c_free, d_free = free[2], free[3]
     box = (c_free + 3.0, 1e6, -1e6, d_free - 2.0)  # both bounds cut: ĉ up by 3, d̂ down by 2
     held = _one_period(box)
-    assert (held[2], held[3]) == pytest.approx((c_free + 3.0, d_free - 2.0), abs=1e-12)
+    assert (held[2], held[3]) == (box[0], box[3])  # exactly on the bounds
     assert held[4:8] == free[4:8]
     u11, u12, u21, u22 = free[4:8]
 
