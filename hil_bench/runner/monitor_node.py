@@ -40,6 +40,8 @@ DRAIN_TIMEOUT_S = 5.0
 STATS_TIMEOUT_S = 10.0
 #: Period of the monitor's ACTIVE beacon during a stop (its liveness, for any subscriber), s.
 BEACON_PERIOD_S = 0.1
+#: Silent this long during a stop whose plant record is saved: the plant is FINALIZED, s.
+FINAL_SILENCE_S = 0.5
 #: Give up when nothing arrives for this long.
 SILENCE_TIMEOUT_S = 60.0
 #: The merged record of the stop's frames (python-can BLF), for ``hil-bench replay``.
@@ -193,8 +195,20 @@ class MonitorNode:
             ):
                 self._finish(stop, link, interrupted=False)
                 stop, drain_until = None, None
+                if self.plan.is_single:
+                    return  # its one stop: the plant's UNCONFIGURED adds nothing
             msg = link.recv(HEARTBEAT_PERIOD_S)
             if msg is None:
+                if (
+                    stop is not None
+                    and not stop.plant_final
+                    and now - last_rx > FINAL_SILENCE_S
+                    and frame_log_path(stop.run_dir, "plant").exists()
+                ):
+                    # the plant saved its record, so it is FINALIZED, but a starved monitor
+                    # dropped those heartbeats with the live rows (observation drops under load)
+                    stop.plant_final = True
+                    drain_until = now + DRAIN_TIMEOUT_S
                 if now - last_rx > SILENCE_TIMEOUT_S:
                     raise TimeoutError("monitor: no frame from the plant")
                 continue
