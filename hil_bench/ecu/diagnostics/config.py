@@ -63,6 +63,15 @@ class DiagnosticsConfig:
     free_rolling_pressure_bar: float = 0.5  #: below: the brake torque is negligible
     free_rolling_mu: float = 0.02  #: tyre force bound that keeps the tyre linear on ice
     free_rolling_settle_s: float = 0.1
+    #: momentum balance of wheel and drum (``drum_model``): the drum's equivalent mass M_eq
+    #: (None: not an inertial drum, or unknown: the check is off), the means' length L, the
+    #: trend's window W, the relative calibration error of R M_eq, I and γ_b, and the
+    #: unmodelled torques (bearings) on wheel and drum
+    drum_equivalent_mass_kg: float | None = None
+    drum_momentum_average_s: float = 0.02
+    drum_momentum_window_s: float = 0.04
+    drum_momentum_tolerance: float = 0.01
+    drum_momentum_torque_nm: float = 2.0
     # links and time
     stale_after_s: float = 0.005
     delay_limit_periods: float = 2.5
@@ -79,11 +88,18 @@ class DiagnosticsConfig:
             "xbs_min", "xbs_max", "max_drum_accel_mps2", "max_drum_speed_mps",
             "wheel_accel_margin_radps2", "edge_angle_error_max_rad", "pressure_noise_max_bar",
             "drum_speed_noise_max_mps", "pressure_trend_window_s", "pressure_trend_bar",
-            "stale_after_s", "delay_limit_periods", "hold_s",
+            "stale_after_s", "delay_limit_periods", "hold_s", "drum_momentum_average_s",
+            "drum_momentum_window_s",
         )  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.drum_equivalent_mass_kg is not None and not self.drum_equivalent_mass_kg > 0:
+            raise ValueError(
+                f"drum_equivalent_mass_kg must be > 0, got {self.drum_equivalent_mass_kg}"
+            )
+        if self.drum_momentum_tolerance < 0 or self.drum_momentum_torque_nm < 0:
+            raise ValueError("drum_momentum_tolerance and drum_momentum_torque_nm must be >= 0")
         if self.edges_per_tooth not in (1, 2):
             raise ValueError(f"edges_per_tooth must be 1 or 2, got {self.edges_per_tooth}")
         if self.pressure_noise_max_bar < 2 * self.pressure_noise_std_bar:

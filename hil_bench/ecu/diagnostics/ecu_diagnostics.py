@@ -14,6 +14,7 @@ from hil_bench.clock import TIMER_MODULUS
 from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
+from hil_bench.ecu.diagnostics.drum_model import DrumMomentum
 from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
 from hil_bench.ecu.diagnostics.link import SampleTiming, link_flags
 from hil_bench.ecu.diagnostics.sensors import SampleMonitor
@@ -76,6 +77,7 @@ class EcuDiagnostics:
             timer_tick_s, control_period_s, cfg.stale_after_s, delay_limit_s
         )
         self.wheel_drum = WheelDrumCheck(cfg, timer_tick_s, control_period_s)
+        self.drum_momentum = DrumMomentum(cfg, timer_tick_s, control_period_s)
         self.policy = DegradationPolicy(cfg)
         self._p_recent = SlidingMax(PRESSURE_HISTORY_STEPS)  # max(measured, model) per period
         self._pressure_margin = (
@@ -87,6 +89,7 @@ class EcuDiagnostics:
         for part in (
             self.encoder, self.brake, self.pressure_trend, self.pressure, self.drum,
             self.pressure_timing, self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
+            self.drum_momentum,
         ):  # fmt: skip
             part.reset()
         self._t_prev: float | None = None
@@ -146,6 +149,11 @@ class EcuDiagnostics:
         if flags & _PRESSURE_BAD:
             p_hi = math.inf
         flags |= self.wheel_drum.check(t_s, now, v, encoder if encoder_ok else None, p_hi)
+        if self.drum_momentum.enabled:
+            flags |= self.drum_momentum.check(
+                t_s, now, v, None if p_hi == math.inf else p_bar,
+                encoder.window if encoder_ok else None, encoder.dtheta,
+            )  # fmt: skip
         anomaly, encoder.anomaly = encoder.anomaly or bool(flags & F.CLOCK_JUMP), False
         return self.policy.step(t_s, flags, anomaly)
 
