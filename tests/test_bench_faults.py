@@ -21,6 +21,7 @@ from hil_bench.bench.faults import (
     run_faults_bench,
 )
 from hil_bench.faults.flags import FaultFlag
+from hil_bench.monitor.summary import SPEED_WARMUP_S
 
 PERIOD_S = 1e-3
 N_WINDOW = 50
@@ -78,7 +79,7 @@ def _row(kind: str, **values: object) -> dict[str, object]:
     row: dict[str, object] = {
         "kind": kind, "start_s": 1.0, "end_s": 1.5, "detected_s": 1.01,
         "first_injected_s": 1.0, "wheel_lock_s": 0.0, "lock_onset": None, "efficiency": 0.8,
-        "reconverge_alpha_s": 0.1, "reconverge_xbs_s": 0.2,
+        "reconverge_omega_s": 0.05, "reconverge_alpha_s": 0.1, "reconverge_xbs_s": 0.2,
     }  # fmt: skip
     return row | values
 
@@ -100,7 +101,7 @@ def test_goals_name_the_rows_that_miss_them() -> None:
             reconverge_xbs_s=None,
         ),
     ]
-    start, edge, lock, efficiency, reconverge = goals(rows)
+    start, edge, lock, efficiency, reconverge, finished = goals(rows)
     assert "bus_off (300 ms)" in start["missed_by"]
     # a broken tooth shows once a revolution: 53 ms misses a 40 ms revolution, 90 ms of a
     # 120 ms revolution does not
@@ -113,9 +114,20 @@ def test_goals_name_the_rows_that_miss_them() -> None:
     ]
     # 0.82 meets the 0.80 goal, not the 0.85 of the shipped dry and wet roads
     assert efficiency["missed_by"] == ["sensor_drift@dry_asphalt (0.820)"]
-    assert reconverge["missed_by"] == ["sensor_drift@dry_asphalt (α 100 ms, XBS – ms)"]
+    assert reconverge["missed_by"] == ["sensor_drift@dry_asphalt (ω̂ 50 ms, α 100 ms, XBS – ms)"]
+    assert finished["met"]
     rows[1] |= {"reconverge_alpha_s": 0.31}  # the goal is 300 ms
     assert any(m.startswith("frame_loss") for m in goals(rows)[4]["missed_by"])
+    rows[1] |= {"reconverge_alpha_s": 0.1, "reconverge_omega_s": 0.31}  # ω̂ counts too
+    assert any(m.startswith("frame_loss") for m in goals(rows)[4]["missed_by"])
+    # a run without a summary: named (with its mode) by the last goal, judged by no other
+    rows.append(
+        _row("bus_off", road="snow", mode="zenoh", finished=False, error="TimeoutError: x")
+        | {"detected_s": None, "efficiency": None, "reconverge_xbs_s": None}
+    )
+    judged = goals(rows)
+    assert judged[5]["missed_by"] == ["bus_off@snow (zenoh) (TimeoutError: x)"]
+    assert not any("snow" in m for g in judged[:5] for m in g["missed_by"])
 
 
 def _csv(path: Path) -> dict[str, np.ndarray]:
@@ -130,6 +142,7 @@ def test_bench_code_path_on_one_short_fault(tmp_path: Path) -> None:
         tmp_path, [fault], ["duration_s=1.4"], controls=(), roads=("dry_asphalt",)
     )
     base, row = rows
+    assert row["mode"] == "fast" and row["finished"]
     summary = json.loads((tmp_path / "encoder_dropout" / "summary.json").read_text())
     ecu = _csv(tmp_path / "encoder_dropout" / "ecu.csv")
     truth = _csv(tmp_path / "encoder_dropout" / "truth.csv")
@@ -174,6 +187,14 @@ def test_bench_code_path_on_one_short_fault(tmp_path: Path) -> None:
             expected = t[i] - 1.1
             break
     assert expected is not None and row["reconverge_alpha_s"] == pytest.approx(expected)
+    # the row's re-convergence is the latest of ω̂, α̂ and XBS (each measured the same way)
+    parts = [row[f"reconverge_{e}_s"] for e in ("omega", "alpha", "xbs")]
+    assert row["reconverge_s"] == (None if None in parts else max(parts))
+    # the ω̂ level is the no-fault run's RMS error after the speed warm-up, until the stop
+    ecu0, truth0 = _csv(tmp_path / "none" / "ecu.csv"), _csv(tmp_path / "none" / "truth.csv")
+    e_omega = ecu0["omega_radps"] - truth0["omega_radps"]
+    speed = (ecu0["t_s"] >= SPEED_WARMUP_S) & (ecu0["t_s"] < base["stop_end_s"])
+    assert row["omega_level"] == pytest.approx(math.sqrt(np.mean(e_omega[speed] ** 2)))
 
     text = format_table(rows)
     assert "| `encoder_dropout` | " in text and "| yes |" in text
@@ -191,3 +212,29 @@ def test_table_has_the_road_and_says_why_a_kind_was_not_detected() -> None:
     assert "| wet_asphalt | `sensor_stuck` | sensor=pressure |" in text
     assert "- `sensor_stuck` (sensor=pressure) on wet_asphalt: a value frozen while" in text
     assert "- `extra_edges` (sensor=pressure) on wet_asphalt: no reason known" in text
+
+
+@pytest.mark.network
+def test_lockstep_rows_match_fast_mode(tmp_path: Path) -> None:
+    """Over Zenoh in lockstep the bench reads the run folder (three processes): truth, estimates
+    and edges are those of fast mode (DESIGN §1), so every figure the row derives from them is
+    too; what the ECU did inside its process is not observable there."""
+    fault = {"kind": "encoder_dropout", "start_s": 1.0, "end_s": 1.1}
+    rows = run_faults_bench(
+        tmp_path, [fault], ["duration_s=1.4"], controls=(), roads=("dry_asphalt",),
+        modes=("fast", "zenoh"),
+    )  # fmt: skip
+    _, fast, linked_base, linked = rows
+    assert (linked_base["mode"], linked["mode"]) == ("zenoh", "zenoh") and linked["finished"]
+    for name in ("truth.csv", "ecu.csv", "edges.csv"):
+        assert (tmp_path / "zenoh" / "encoder_dropout" / name).read_bytes() == (
+            tmp_path / "encoder_dropout" / name
+        ).read_bytes()
+    for key in (
+        "detected_s", "first_injected_s", "flags", "wheel_lock_s", "fallback_s",
+        "reconverge_omega_s", "reconverge_alpha_s", "reconverge_xbs_s", "xbs_rmse",
+    ):  # fmt: skip
+        assert linked[key] == fast[key], key
+    assert linked["freeze_s"] is None and linked["response"].endswith("(internals n/a)")
+    text = format_table(rows)
+    assert "| dry_asphalt (zenoh) | `encoder_dropout` |" in text

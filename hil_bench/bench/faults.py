@@ -2,12 +2,18 @@
 stop without faults.
 
 Each road's shipped stop (:data:`ROADS`: ``scenarios/abs_<road>.yaml``, five-phase ABS on the
-ECU's estimates, one process, fast mode) runs once without faults, then once per fault kind
-of DESIGN §7 with one representative parameter set (:data:`FAULTS`), every window starting
-at 1.0 s, mid-stop. The roads are the shipped ones and a μ-jump (dry to wet at 1.2 s, inside
-the fault windows). ``process_restart`` needs processes: the soak (``hil-bench soak``) covers
-it. A kind the ECU cannot detect from what it receives is listed with the reason
-(:data:`NOT_OBSERVABLE`); a kind not detected without such a reason is a detection gap.
+ECU's estimates) runs once without faults, then once per fault kind of DESIGN §7 with one
+representative parameter set (:data:`FAULTS`), every window starting at 1.0 s, mid-stop. The
+roads are the shipped ones and both shipped μ-jumps (dry to wet and wet to dry at 1.2 s,
+inside the fault windows). Each run goes in every mode of ``modes`` (:data:`MODES`): ``fast``
+(one process, the default: short) and lockstep over Zenoh and CAN (three processes, about
+1.3× real time: ``--modes fast,zenoh,can``, inside ``scripts/isolated``). The lockstep runs
+give the same truth, estimates and edges as fast mode wherever the link delivers what fast
+mode does (DESIGN §1), so their rows show what the link adds: link faults on a real link,
+and whether the run finished with a summary at all. ``process_restart`` needs the
+supervisor: the soak (``hil-bench soak``) covers it. A kind the ECU cannot detect from what
+it receives is listed with the reason (:data:`NOT_OBSERVABLE`); a kind not detected without
+such a reason is a detection gap.
 
 Per fault: detected or not and the time to detect (``summary.json.faults``: detected_s −
 start_s), the first injected symptom for encoder faults (the first edge that differs from the
@@ -17,18 +23,23 @@ adaptive, estimated), wheel-lock time, and the re-convergence time after the fau
 The ECU's response is read from the run itself: the diagnostics' degradation of every step
 (recorded by :class:`DegradationTap` around the ECU's own diagnostics: observer freeze and
 reset), the wheel-speed estimator's re-locks and lock losses (its counters), the observers'
-numerical restarts, and the ABS fallback (``abs_phase`` 9 in ecu.csv).
+numerical restarts, and the ABS fallback (``abs_phase`` 9 in ecu.csv). In lockstep the ECU
+runs in its own process: only the fallback is read (from ecu.csv), the rest shows as "n/a".
 
-Re-convergence: the time after ``end_s`` until the error of the compensated α̂ (|α̂ − α|) and
-of the switched adaptive XBS are back within :data:`RECONVERGE_FACTOR` × their no-fault level
-and stay there for :data:`DWELL_S`, each error taken as an RMS over a trailing
-:data:`WINDOW_S` window; the no-fault level is the no-fault run's RMS error over the stop (α
-after the speed warm-up, XBS from the XBS warm-up after the onset, both until the stop speed).
-A step without ECU output (nothing arrived) counts as not converged. The series are those of
-ecu.csv and truth.csv, taken from the monitor's trace, which also holds the steps without ECU
-output that truth.csv leaves out.
+Re-convergence (``reconverge_s``, per estimate ``reconverge_{omega,alpha,xbs}_s``): the time
+after ``end_s`` until the errors of the ECU's compensated ω̂ and α̂ (ω̂ − ω, α̂ − α) and of
+its switched adaptive XBS are all back inside the no-fault run's band — within
+:data:`RECONVERGE_FACTOR` × their no-fault level — and stay there for :data:`DWELL_S`, each
+error taken as an RMS over a trailing :data:`WINDOW_S` window; the no-fault level is the
+no-fault run's RMS error over the stop (ω̂ and α̂ after the speed warm-up, XBS from the XBS
+warm-up after the onset, all until the stop speed); ``reconverge_s`` is the latest of the
+three (None: one of them not back before the stop ended). A step without ECU output
+(nothing arrived) counts as not converged. In fast mode the series are those of ecu.csv and
+truth.csv, taken from the monitor's trace, which also holds the steps without ECU output that
+truth.csv leaves out; in lockstep they are read from the run folder's CSV files.
 
     hil-bench bench faults                     # prints the table and the goals
+    scripts/isolated hil-bench bench faults --modes fast,zenoh,can   # also in lockstep
     python -m hil_bench.bench.faults --out DIR # also keeps every run folder in DIR
 
     python -m hil_bench.bench.faults --roads dry_asphalt --kinds edge_jitter,sensor_drift
@@ -40,6 +51,7 @@ degradation).
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import tempfile
@@ -67,8 +79,13 @@ SCENARIO_FILE = REPO / "scenarios" / "abs_dry_asphalt.yaml"
 #: the shipped ABS stops by road, and a μ-jump (issue 14: "the shipped roads and a μ-jump")
 ROADS: dict[str, Path] = {
     road: REPO / "scenarios" / f"abs_{road}.yaml"
-    for road in ("dry_asphalt", "wet_asphalt", "dry_cobblestone", "snow", "mu_jump_dry_wet")
-}
+    for road in (
+        "dry_asphalt", "wet_asphalt", "dry_cobblestone", "snow", "mu_jump_dry_wet",
+        "mu_jump_wet_dry",
+    )
+}  # fmt: skip
+#: mode name -> transport kind (None: one process, fast mode; else lockstep over that link)
+MODES: dict[str, str | None] = {"fast": None, "zenoh": "zenoh", "can": "can"}
 #: roads with the stricter efficiency goal (issue 14: ≥ 0.85 on the shipped dry and wet roads)
 STRICT_ROADS = frozenset(("dry_asphalt", "wet_asphalt"))
 #: Why a kind can escape the ECU, from what it receives alone (listed with any row that was
@@ -139,6 +156,10 @@ LINK_KINDS = frozenset(
      "frame_corrupt", "bus_off")
 )  # fmt: skip
 
+#: the series the bench reads (monitor trace or CSV files)
+TRUTH_COLUMNS = ("t_s", "vx_mps", "omega_radps", "alpha_radps2", "xbs", "pressure_bar")
+ECU_COLUMNS = ("omega_radps", "alpha_radps2", "xbs_switched_adaptive", "abs_phase", "fault_flags")
+
 WINDOW_S = 0.05  #: moving window of the re-convergence errors
 DWELL_S = 0.1  #: ... which must then stay within the band this long (or to the stop's end)
 RECONVERGE_FACTOR = 1.5  #: "back to normal": within this factor of the no-fault level
@@ -187,15 +208,17 @@ class Run:
     truth: dict[str, np.ndarray]
     ecu: dict[str, np.ndarray]
     edges: np.ndarray  #: (n, 2): time and count of each edge after the sensor stage
-    freeze_s: float  #: time the diagnostics held the observers frozen
-    resets: int  #: observer re-initialisations after a long freeze (diagnostics' pulse)
-    restarts: int  #: numerical restarts of the switched adaptive observer (it diverged)
-    relocks: int  #: the wheel-speed estimator's tooth-index corrections
-    lock_losses: int  #: ... and resets of everything angle-locked
+    #: the ECU's internals, None where they are not observable (lockstep: its own process)
+    freeze_s: float | None  #: time the diagnostics held the observers frozen
+    resets: int | None  #: observer re-initialisations after a long freeze (diagnostics' pulse)
+    restarts: int | None  #: numerical restarts of the switched adaptive observer (it diverged)
+    relocks: int | None  #: the wheel-speed estimator's tooth-index corrections
+    lock_losses: int | None  #: ... and resets of everything angle-locked
     period_s: float
     onset_s: float
     stop_speed_mps: float
     radius_m: float
+    mode: str = "fast"  #: :data:`MODES`
 
 
 def run_one(scenario: Scenario, out: Path) -> Run:
@@ -219,10 +242,10 @@ def run_one(scenario: Scenario, out: Path) -> Run:
     steps = sorted(trace.truth)
     truth = {
         name: np.array([getattr(trace.truth[k], name) for k in steps], dtype=float)
-        for name in ("t_s", "vx_mps", "omega_radps", "alpha_radps2", "xbs", "pressure_bar")
+        for name in TRUTH_COLUMNS
     }
     ecu_cols = {}
-    for name in ("alpha_radps2", "xbs_switched_adaptive", "abs_phase", "fault_flags"):
+    for name in ECU_COLUMNS:
         ecu_cols[name] = np.array(
             [getattr(trace.ecu[k], name) if k in trace.ecu else np.nan for k in steps],
             dtype=float,
@@ -243,6 +266,85 @@ def run_one(scenario: Scenario, out: Path) -> Run:
         stop_speed_mps=scenario.braking.stop_speed_mps,
         radius_m=scenario.rig.wheel.radius_m,
     )
+
+
+def lockstep_sets(mode: str) -> list[str]:
+    """The ``--set`` changes that run a scenario in ``mode`` (:data:`MODES`)."""
+    kind = MODES[mode]
+    return [] if kind is None else [f"transport.kind={kind}", "transport.mode=lockstep"]
+
+
+def load_in_mode(file: Path, sets: Sequence[str], mode: str) -> Scenario:
+    """``file`` with ``sets``, in ``mode``; a lockstep run on loopback ports of its own (as
+    ``hil-bench run --isolate``: one run's sockets never meet the next one's)."""
+    sets = [*sets, *lockstep_sets(mode)]
+    scenario = load_scenario(file, sets)
+    if MODES[mode] is None:
+        return scenario
+    from hil_bench.io.ports import isolated_overrides
+
+    return load_scenario(file, [*sets, *isolated_overrides(scenario.to_dict()["transport"])])
+
+
+def _read_csv(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = list(reader)
+    cols = {name: header.index(name) for name in names}
+    return {
+        name: np.array([float(r[i]) if r[i] != "" else np.nan for r in rows], dtype=float)
+        for name, i in cols.items()
+    }
+
+
+def run_linked(scenario: Scenario, out: Path) -> Run:
+    """Run ``scenario`` (a lockstep transport) in three processes the way ``hil-bench run``
+    does; the series from the run folder's truth.csv, ecu.csv and edges.csv.
+
+    truth.csv holds the steps with an ECU row only: a step the ECU did not answer is missing
+    here, where fast mode shows it as no output (not converged)."""
+    from hil_bench.runner.run import run_scenario
+
+    summary = run_scenario(scenario, out, show_progress=False)
+    truth = _read_csv(out / "truth.csv", TRUTH_COLUMNS)
+    ecu_rows = _read_csv(out / "ecu.csv", ("t_s", *ECU_COLUMNS))
+    period_s = 1.0 / scenario.controller.rate_hz
+    steps = np.rint(truth["t_s"] / period_s).astype(np.int64)
+    index = {int(k): i for i, k in enumerate(np.rint(ecu_rows["t_s"] / period_s).astype(np.int64))}
+    at = np.array([index.get(int(k), -1) for k in steps], dtype=np.int64)
+    ecu_cols = {
+        name: np.where(at >= 0, ecu_rows[name][np.maximum(at, 0)], np.nan) for name in ECU_COLUMNS
+    }
+    edges = _read_csv(out / "edges.csv", ("t_s", "count"))
+    return Run(
+        summary=summary,
+        t_s=truth["t_s"],
+        truth=truth,
+        ecu=ecu_cols,
+        edges=np.column_stack([edges["t_s"], edges["count"]]).reshape(-1, 2),
+        freeze_s=None,
+        resets=None,
+        restarts=None,
+        relocks=None,
+        lock_losses=None,
+        period_s=period_s,
+        onset_s=scenario.braking.start_s,
+        stop_speed_mps=scenario.braking.stop_speed_mps,
+        radius_m=scenario.rig.wheel.radius_m,
+        mode=scenario.transport.kind,
+    )
+
+
+def run_mode(scenario: Scenario, out: Path, mode: str) -> Run | str:
+    """The run in ``mode``; for a lockstep run that ends without a summary (a node died, the
+    run hung past the supervisor's limits) the reason instead: that is the row's finding."""
+    if MODES[mode] is None:
+        return run_one(scenario, out)
+    try:
+        return run_linked(scenario, out)
+    except Exception as exc:  # the failure is the measurement
+        return f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
 
 
 # -- measures ---------------------------------------------------------------------------------
@@ -268,20 +370,32 @@ def stop_end_s(run: Run) -> float:
     return float(run.t_s[below[0]] if below.size else run.t_s[-1])
 
 
-def errors(run: Run) -> tuple[np.ndarray, np.ndarray]:
-    """Errors of the compensated α̂ (rad/s²) and of the switched adaptive XBS at every step."""
+#: the estimates whose re-convergence the bench measures, in the order of :func:`errors`
+ESTIMATES = ("omega", "alpha", "xbs")
+
+
+def errors(run: Run) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Errors of the compensated ω̂ (rad/s) and α̂ (rad/s²) and of the switched adaptive XBS at
+    every step."""
+    e_omega = run.ecu["omega_radps"] - run.truth["omega_radps"]
     e_alpha = run.ecu["alpha_radps2"] - run.truth["alpha_radps2"]
     e_xbs = run.ecu["xbs_switched_adaptive"] - run.truth["xbs"]
-    return e_alpha, e_xbs
+    return e_omega, e_alpha, e_xbs
 
 
-def no_fault_levels(run: Run) -> tuple[float, float]:
-    """RMS errors of α̂ and XBS over the stop (after their warm-ups) of a run."""
+def no_fault_levels(run: Run) -> tuple[float, float, float]:
+    """RMS errors of ω̂, α̂ and XBS over the stop (after their warm-ups) of a run."""
     t, end = run.t_s, stop_end_s(run)
-    e_alpha, e_xbs = errors(run)
-    a = e_alpha[(t >= SPEED_WARMUP_S) & (t < end)]
+    e_omega, e_alpha, e_xbs = errors(run)
+    speed = (t >= SPEED_WARMUP_S) & (t < end)
+    w, a = e_omega[speed], e_alpha[speed]
     x = e_xbs[(t >= run.onset_s + XBS_WARMUP_S) & (t < end)]
-    return float(np.sqrt(np.nanmean(a * a))), float(np.sqrt(np.nanmean(x * x)))
+    return tuple(float(np.sqrt(np.nanmean(e * e))) for e in (w, a, x))  # type: ignore[return-value]
+
+
+def latest(values: Sequence[float | None]) -> float | None:
+    """The latest of per-estimate re-convergence times; None if any did not re-converge."""
+    return None if any(v is None for v in values) else max(values)  # type: ignore[type-var]
 
 
 def reconvergence_s(
@@ -350,6 +464,9 @@ def fallback_s(run: Run) -> float:
 def response(run: Run) -> str:
     """The ECU's response in words."""
     parts = []
+    if run.freeze_s is None:  # lockstep: the ECU's internals are in its own process
+        fb = fallback_s(run)
+        return (f"ABS fallback {fb * 1e3:.0f} ms" if fb > 0 else "none") + " (internals n/a)"
     if run.relocks:
         parts.append(f"re-lock ×{run.relocks}")
     if run.lock_losses:
@@ -396,6 +513,8 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
         "resets": run.resets,
         "restarts": run.restarts,
         "transport": s["transport"],
+        "mode": run.mode,
+        "finished": True,
     }
     if fault is None or base is None:
         row |= {"flags": flag_names(run, 0.0, math.inf)}
@@ -409,8 +528,8 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
         first = first_difference_s(run.edges, base.edges)
     elif fault["kind"].startswith("sensor_"):
         first = start  # the sensor stage changes every sample of the window
-    level_alpha, level_xbs = no_fault_levels(base)
-    e_alpha, e_xbs = errors(run)
+    levels = no_fault_levels(base)
+    errs = errors(run)
     n = max(1, round(WINDOW_S / run.period_s))
     i_start = min(int(np.searchsorted(run.t_s, start)), len(run.t_s) - 1)
     omega_start = float(run.truth["omega_radps"][i_start])
@@ -421,28 +540,49 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
         "detect_s": None if detected is None else detected - start,
         "first_injected_s": first,
         "flags": flag_names(run, start, end_eval + FLAGS_AFTER_END_S),
-        "alpha_level": level_alpha,
-        "xbs_level": level_xbs,
-        "reconverge_alpha_s": reconvergence_s(run.t_s, e_alpha, level_alpha, end_eval, stop_end, n),
-        "reconverge_xbs_s": reconvergence_s(run.t_s, e_xbs, level_xbs, end_eval, stop_end, n),
     }
+    back = {}
+    for name, err, level in zip(ESTIMATES, errs, levels, strict=True):
+        row[f"{name}_level"] = level
+        back[name] = reconvergence_s(run.t_s, err, level, end_eval, stop_end, n)
+        row[f"reconverge_{name}_s"] = back[name]
+    row["reconverge_s"] = latest(list(back.values()))
     return row
+
+
+def _unfinished_row(
+    road: str, mode: str, fault: Mapping[str, Any] | None, why: str
+) -> dict[str, Any]:
+    """A run that left no summary: its row says so (issue 14: every run must finish)."""
+    return {
+        "road": road, "mode": mode, "finished": False, "error": why,
+        "kind": "none" if fault is None else fault["kind"],
+        "params": "" if fault is None else _params(fault),
+        "start_s": None if fault is None else fault["start_s"],
+        "end_s": None if fault is None else fault.get("end_s"),
+        "detected": False, "detected_s": None, "detect_s": None, "first_injected_s": None,
+        "flags": [], "response": f"no summary: {why}", "efficiency": None, "xbs_rmse": None,
+        "alpha_rmse": None, "xbs_abs_max": math.nan, "wheel_lock_s": None, "lock_onset": None,
+        "reconverge_omega_s": None, "reconverge_alpha_s": None, "reconverge_xbs_s": None,
+        "reconverge_s": None, "transport": {},
+    }  # fmt: skip
 
 
 def _reference_reconvergence(
     base: Run, faults: Sequence[Mapping[str, Any]]
-) -> dict[float, tuple[float | None, float | None]]:
+) -> dict[float, tuple[float | None, ...]]:
     """The same re-convergence test on the no-fault run, from each fault's end: the floor of
-    the measure (the ABS cycles themselves push the windowed errors out of the band)."""
-    level_alpha, level_xbs = no_fault_levels(base)
-    e_alpha, e_xbs = errors(base)
+    the measure (the ABS cycles themselves push the windowed errors out of the band); per end
+    the times of ω̂, α̂ and XBS."""
+    levels = no_fault_levels(base)
+    errs = errors(base)
     n = max(1, round(WINDOW_S / base.period_s))
     until = stop_end_s(base)
     ends = sorted({float(f["end_s"]) for f in faults if f.get("end_s") is not None})
     return {
-        end: (
-            reconvergence_s(base.t_s, e_alpha, level_alpha, end, until, n),
-            reconvergence_s(base.t_s, e_xbs, level_xbs, end, until, n),
+        end: tuple(
+            reconvergence_s(base.t_s, err, level, end, until, n)
+            for err, level in zip(errs, levels, strict=True)
         )
         for end in ends
     }
@@ -454,25 +594,41 @@ def run_faults_bench(
     overrides: Sequence[str] = (),
     controls: Sequence[str] = CONTROLS,
     roads: Sequence[str] = tuple(ROADS),
+    modes: Sequence[str] = ("fast",),
 ) -> list[dict[str, Any]]:
-    """Per road of ``roads`` (:data:`ROADS`): the no-fault row and one row per fault; then the
-    first road's no-fault stop with each of ``controls`` (``--set``-style changes).
-    ``out_dir``: keep each run folder there (``none``, ``<kind>``, ``none_<i>``; under
-    ``<road>/`` with more than one road); ``overrides``: changes of every run (tests)."""
+    """Per road of ``roads`` (:data:`ROADS`) and mode of ``modes`` (:data:`MODES`): the
+    no-fault row and one row per fault, each judged against the no-fault run of its mode;
+    then the first road's no-fault stop with each of ``controls`` (``--set``-style changes,
+    fast mode). ``out_dir``: keep each run folder there (``none``, ``<kind>``, ``none_<i>``;
+    under ``<road>/`` with more than one road, under ``<mode>/`` for a lockstep mode);
+    ``overrides``: changes of every run (tests)."""
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        raise ValueError(f"unknown mode(s) {', '.join(unknown)}: expected {', '.join(MODES)}")
     with tempfile.TemporaryDirectory(prefix="hil_bench_faults_") as tmp:
         root = Path(out_dir) if out_dir is not None else Path(tmp)
         rows: list[dict[str, Any]] = []
         for road in roads:
             file = ROADS[road]
-            where = root / road if len(roads) > 1 else root
-            base = run_one(load_scenario(file, [*overrides, "faults=[]"]), where / "none")
-            rows.append(_row(base, None, None) | {"road": road})
-            rows[-1]["reconverge_from"] = _reference_reconvergence(base, faults)
-            for fault in faults:
-                entry = json.dumps(dict(fault))  # JSON is YAML: the --set value of the list
-                scenario = load_scenario(file, [*overrides, f"faults=[{entry}]"])
-                run = run_one(scenario, where / str(fault["kind"]))
-                rows.append(_row(run, fault, base) | {"road": road})
+            for mode in modes:
+                where = root / road if len(roads) > 1 else root
+                if MODES[mode] is not None:
+                    where = where / mode
+                base_scenario = load_in_mode(file, [*overrides, "faults=[]"], mode)
+                base = run_mode(base_scenario, where / "none", mode)
+                if isinstance(base, str):
+                    rows.append(_unfinished_row(road, mode, None, base))
+                    continue  # nothing to judge the faults against
+                rows.append(_row(base, None, None) | {"road": road})
+                rows[-1]["reconverge_from"] = _reference_reconvergence(base, faults)
+                for fault in faults:
+                    entry = json.dumps(dict(fault))  # JSON is YAML: the --set value of the list
+                    scenario = load_in_mode(file, [*overrides, f"faults=[{entry}]"], mode)
+                    run = run_mode(scenario, where / str(fault["kind"]), mode)
+                    if isinstance(run, str):
+                        rows.append(_unfinished_row(road, mode, fault, run))
+                    else:
+                        rows.append(_row(run, fault, base) | {"road": road})
         first = roads[0] if roads else "dry_asphalt"
         where = root / first if len(roads) > 1 else root
         for i, control in enumerate(controls):
@@ -504,12 +660,14 @@ def goals(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Each goal of issue 6 the table answers: name, met, and the rows that miss it (with the
     figure). Detection is judged from the fault's start (the goal's wording) and, for encoder
     faults, also from the first edge the fault changed."""
-    faults = [r for r in rows if r["kind"] != "none"]
+    unfinished = [r for r in rows if not r.get("finished", True)]
+    faults = [r for r in rows if r["kind"] != "none" and r.get("finished", True)]
     enc_link = [r for r in faults if r["kind"] in ENCODER_KINDS | LINK_KINDS]
     encoder = [r for r in faults if r["kind"] in ENCODER_KINDS]
 
     def name(r: Mapping[str, Any]) -> str:
-        return f"{r['kind']}@{r['road']}" if r.get("road") else str(r["kind"])
+        where = _where(r)
+        return f"{r['kind']}@{where}" if where else str(r["kind"])
 
     def late(r: Mapping[str, Any], t0: float | None) -> str | None:
         d = r["detected_s"]
@@ -535,10 +693,13 @@ def goals(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         return None if e is not None and e >= goal else f"{name(r)} ({_num(e, 3)})"
 
     def slow(r: Mapping[str, Any]) -> str | None:
-        a, x = r["reconverge_alpha_s"], r["reconverge_xbs_s"]
-        if a is not None and x is not None and max(a, x) <= RECONVERGE_GOAL_S:
+        w, a, x = (r.get(f"reconverge_{e}_s", 0.0) for e in ESTIMATES)
+        both = latest([w, a, x])
+        if both is not None and both <= RECONVERGE_GOAL_S:
             return None
-        return f"{name(r)} (α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms)"
+        return (
+            f"{name(r)} (ω̂ {_num(w, 0, 1e3)} ms, α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms)"
+        )
 
     checks = [
         (
@@ -562,8 +723,19 @@ def goals(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
             f"estimates re-converge within {RECONVERGE_GOAL_S * 1e3:.0f} ms of the end",
             [slow(r) for r in faults],
         ),
+        (
+            "every run finishes with a summary, in every mode and link",
+            [f"{name(r)} ({r['error']})" for r in unfinished],
+        ),
     ]
     return [{"goal": g, "met": not any(m), "missed_by": [x for x in m if x]} for g, m in checks]
+
+
+def _where(r: Mapping[str, Any]) -> str:
+    """The row's road, and its mode when not fast: ``snow``, ``snow (zenoh)``."""
+    road = r.get("road", "")
+    mode = r.get("mode", "fast")
+    return road if mode == "fast" else f"{road} ({mode})"
 
 
 def _injected(counts: Mapping[str, int]) -> str:
@@ -596,8 +768,8 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     lines = [
         "| road | fault | parameters | window s | detected | detect ms | 1st symptom ms | flags "
         "| ECU response | efficiency | XBS RMSE | α RMSE rad/s² | lock s (at t, v_x) "
-        "| re-conv. α ms | re-conv. XBS ms |",
-        "|---|---|---|---|---|---:|---:|---|---|---:|---:|---:|---|---:|---:|",
+        "| re-conv. ms | re-conv. ω̂ ms | re-conv. α ms | re-conv. XBS ms |",
+        "|---|---|---|---|---|---:|---:|---|---|---:|---:|---:|---|---:|---:|---:|---:|",
     ]
     for r in rows:
         lock = _num(r["wheel_lock_s"], 3)
@@ -616,50 +788,57 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
                 "–" if first is None else _num(first - r["start_s"], 0, 1e3),
                 ", ".join(r["flags"]) or "none",
             ]
+        fault_row = r["kind"] != "none"
         cells = [
-            r.get("road", ""),
+            _where(r),
             *cells,
             r["response"],
             _num(r["efficiency"], 3),
             _xbs(r["xbs_rmse"], r["xbs_abs_max"]),
             _num(r["alpha_rmse"], 1),
             lock,
-            "" if r["kind"] == "none" else _num(r["reconverge_alpha_s"], 0, 1e3),
-            "" if r["kind"] == "none" else _num(r["reconverge_xbs_s"], 0, 1e3),
+            *(
+                _num(r.get(key), 0, 1e3) if fault_row else ""
+                for key in ("reconverge_s", *(f"reconverge_{e}_s" for e in ESTIMATES))
+            ),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
-    for road in dict.fromkeys(r.get("road", "") for r in rows):
-        base = next((r for r in rows if r.get("road", "") == road and "alpha_level" in r), None)
+    for where in dict.fromkeys(_where(r) for r in rows):
+        here = [r for r in rows if _where(r) == where]
+        base = next((r for r in here if "alpha_level" in r), None)
         if base is not None:
             lines.append(
-                f"{road or 'no-fault'} levels over the stop: α̂ RMSE {base['alpha_level']:.1f} "
-                f"rad/s², XBS RMSE {base['xbs_level']:.2f}; re-converged: the "
-                f"{WINDOW_S * 1e3:.0f} ms moving RMS within {RECONVERGE_FACTOR}× of these for "
-                f"{DWELL_S * 1e3:.0f} ms ('–': not before the stop ended)"
+                f"{where or 'no-fault'} levels over the stop: ω̂ RMSE "
+                f"{base.get('omega_level', math.nan):.2f} rad/s, α̂ RMSE "
+                f"{base['alpha_level']:.1f} rad/s², XBS RMSE {base['xbs_level']:.2f}; "
+                f"re-converged: the {WINDOW_S * 1e3:.0f} ms moving RMS within "
+                f"{RECONVERGE_FACTOR}× of these for {DWELL_S * 1e3:.0f} ms ('–': not before "
+                "the stop ended)"
             )
-        ref = next(
-            (r.get("reconverge_from") for r in rows
-             if r.get("road", "") == road and r["kind"] == "none"), None,
-        )  # fmt: skip
+        ref = next((r.get("reconverge_from") for r in here if r["kind"] == "none"), None)
         if ref:
             lines.append(
                 "the same test on the no-fault run: "
                 + "; ".join(
-                    f"from {end:g} s α {_num(a, 0, 1e3)} ms, XBS {_num(x, 0, 1e3)} ms"
-                    for end, (a, x) in ref.items()
+                    f"from {end:g} s ω̂ {_num(w, 0, 1e3)} ms, α {_num(a, 0, 1e3)} ms, "
+                    f"XBS {_num(x, 0, 1e3)} ms"
+                    for end, (w, a, x) in ref.items()
                 )
             )
     lines.append("")
     for g in goals(rows):
         verdict = "met" if g["met"] else "NOT met: " + "; ".join(g["missed_by"])
         lines.append(f"- {g['goal']}: {verdict}")
-    missed = [r for r in rows if r["kind"] != "none" and not r.get("detected", True)]
+    missed = [
+        r for r in rows
+        if r["kind"] != "none" and r.get("finished", True) and not r.get("detected", True)
+    ]  # fmt: skip
     if missed:
         lines += ["", "not detected, and why:"]
         for r in missed:
             why = NOT_OBSERVABLE.get(r["kind"], "no reason known: a detection gap")
-            lines.append(f"- `{r['kind']}` ({r['params']}) on {r.get('road') or '–'}: {why}")
+            lines.append(f"- `{r['kind']}` ({r['params']}) on {_where(r) or '–'}: {why}")
     if any(r["kind"] in LINK_KINDS for r in rows):
         lines += ["", format_accounting(rows)]
     return "\n".join(lines)
@@ -674,15 +853,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--kinds", default="", help="comma-separated fault kinds (all: empty)")
     parser.add_argument("--no-controls", action="store_true", help="skip the control stops")
+    parser.add_argument(
+        "--modes",
+        default="fast",
+        help="comma-separated, of: " + ", ".join(MODES) + " (zenoh, can: lockstep, three "
+        "processes, ≈1.3× real time each; run inside scripts/isolated)",
+    )
     args = parser.parse_args(argv)
     roads = [r for r in args.roads.split(",") if r]
     unknown = [r for r in roads if r not in ROADS]
     if unknown:
         parser.error(f"unknown road(s) {', '.join(unknown)}: expected {', '.join(ROADS)}")
+    modes = [m for m in args.modes.split(",") if m]
+    if bad := [m for m in modes if m not in MODES]:
+        parser.error(f"unknown mode(s) {', '.join(bad)}: expected {', '.join(MODES)}")
     kinds = {k for k in args.kinds.split(",") if k}
     faults = [f for f in FAULTS if not kinds or f["kind"] in kinds]
     controls = () if args.no_controls else CONTROLS
-    rows = run_faults_bench(args.out, faults, controls=controls, roads=roads)
+    rows = run_faults_bench(args.out, faults, controls=controls, roads=roads, modes=modes)
     print(json.dumps(rows, indent=2, default=str) if args.json else format_table(rows))
     return 0
 
