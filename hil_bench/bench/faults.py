@@ -134,6 +134,13 @@ FAULTS: tuple[dict[str, Any], ...] = (
         "sensor": "pressure",
         "rate_per_s": 50.0,
     },
+    {
+        "kind": "sensor_drift",
+        "start_s": 1.0,
+        "end_s": 1.5,
+        "sensor": "drum_speed",
+        "rate_per_s": 1.0,
+    },
     {"kind": "sensor_stuck", "start_s": 1.0, "end_s": 1.3, "sensor": "pressure"},
     {"kind": "sensor_dropout", "start_s": 1.0, "end_s": 1.3, "sensor": "drum_speed"},
     {"kind": "frame_loss", "start_s": 1.0, "end_s": 1.5, "probability": 0.02},
@@ -266,6 +273,13 @@ def run_one(scenario: Scenario, out: Path) -> Run:
         stop_speed_mps=scenario.braking.stop_speed_mps,
         radius_m=scenario.rig.wheel.radius_m,
     )
+
+
+def folder(fault: Mapping[str, Any]) -> str:
+    """A fault's run folder: its kind, and its sensor for a sensor fault (a kind may come
+    with both sensors)."""
+    sensor = fault.get("sensor")
+    return str(fault["kind"]) if sensor is None else f"{fault['kind']}_{sensor}"
 
 
 def lockstep_sets(mode: str) -> list[str]:
@@ -599,8 +613,9 @@ def run_faults_bench(
     """Per road of ``roads`` (:data:`ROADS`) and mode of ``modes`` (:data:`MODES`): the
     no-fault row and one row per fault, each judged against the no-fault run of its mode;
     then the first road's no-fault stop with each of ``controls`` (``--set``-style changes,
-    fast mode). ``out_dir``: keep each run folder there (``none``, ``<kind>``, ``none_<i>``;
-    under ``<road>/`` with more than one road, under ``<mode>/`` for a lockstep mode);
+    fast mode). ``out_dir``: keep each run folder there (``none``, ``<kind>[_<sensor>]``,
+    ``none_<i>``; under ``<road>/`` with more than one road, under ``<mode>/`` for a lockstep
+    mode);
     ``overrides``: changes of every run (tests)."""
     unknown = [m for m in modes if m not in MODES]
     if unknown:
@@ -624,7 +639,7 @@ def run_faults_bench(
                 for fault in faults:
                     entry = json.dumps(dict(fault))  # JSON is YAML: the --set value of the list
                     scenario = load_in_mode(file, [*overrides, f"faults=[{entry}]"], mode)
-                    run = run_mode(scenario, where / str(fault["kind"]), mode)
+                    run = run_mode(scenario, where / folder(fault), mode)
                     if isinstance(run, str):
                         rows.append(_unfinished_row(road, mode, fault, run))
                     else:
