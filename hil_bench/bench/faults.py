@@ -761,9 +761,9 @@ def _injected(counts: Mapping[str, int]) -> str:
 def format_accounting(rows: Sequence[Mapping[str, Any]]) -> str:
     """What the link-fault injectors did per direction against what the links counted."""
     lines = [
-        "| fault | injected, sensors → ECU | injected, commands → plant | sent − received "
+        "| road | fault | injected, sensors → ECU | injected, commands → plant | sent − received "
         "| lost | corrupt | duplicates | reordered |",
-        "|---|---|---|---:|---:|---:|---:|---:|",
+        "|---|---|---|---|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         t = r["transport"]
@@ -771,7 +771,8 @@ def format_accounting(rows: Sequence[Mapping[str, Any]]) -> str:
             continue
         inj = t["injected"]
         lines.append(
-            f"| `{r['kind']}` | {_injected(inj['sensors'])} | {_injected(inj['commands'])} "
+            f"| {_where(r)} | `{r['kind']}` | {_injected(inj['sensors'])} "
+            f"| {_injected(inj['commands'])} "
             f"| {t['sent'] - t['received']} | {t['lost']} | {t['corrupt']} "
             f"| {t['duplicates']} | {t['reordered']} |"
         )
