@@ -215,19 +215,20 @@ def test_table_has_the_road_and_says_why_a_kind_was_not_detected() -> None:
 
 
 @pytest.mark.network
-def test_lockstep_rows_match_fast_mode(tmp_path: Path) -> None:
-    """Over Zenoh in lockstep the bench reads the run folder (three processes): truth, estimates
-    and edges are those of fast mode (DESIGN §1), so every figure the row derives from them is
-    too; what the ECU did inside its process is not observable there."""
+@pytest.mark.parametrize("mode", ["zenoh", pytest.param("can", marks=pytest.mark.multicast)])
+def test_lockstep_rows_match_fast_mode(tmp_path: Path, mode: str) -> None:
+    """In lockstep the bench reads the run folder (three processes): truth, estimates and edges
+    are those of fast mode (DESIGN §1), so every figure the row derives from them is too; what
+    the ECU did inside its process is not observable there."""
     fault = {"kind": "encoder_dropout", "start_s": 1.0, "end_s": 1.1}
     rows = run_faults_bench(
         tmp_path, [fault], ["duration_s=1.4"], controls=(), roads=("dry_asphalt",),
-        modes=("fast", "zenoh"),
+        modes=("fast", mode),
     )  # fmt: skip
     _, fast, linked_base, linked = rows
-    assert (linked_base["mode"], linked["mode"]) == ("zenoh", "zenoh") and linked["finished"]
+    assert (linked_base["mode"], linked["mode"]) == (mode, mode) and linked["finished"]
     for name in ("truth.csv", "ecu.csv", "edges.csv"):
-        assert (tmp_path / "zenoh" / "encoder_dropout" / name).read_bytes() == (
+        assert (tmp_path / mode / "encoder_dropout" / name).read_bytes() == (
             tmp_path / "encoder_dropout" / name
         ).read_bytes()
     for key in (
@@ -237,4 +238,4 @@ def test_lockstep_rows_match_fast_mode(tmp_path: Path) -> None:
         assert linked[key] == fast[key], key
     assert linked["freeze_s"] is None and linked["response"].endswith("(internals n/a)")
     text = format_table(rows)
-    assert "| dry_asphalt (zenoh) | `encoder_dropout` |" in text
+    assert f"| dry_asphalt ({mode}) | `encoder_dropout` |" in text

@@ -93,8 +93,16 @@ STRICT_ROADS = frozenset(("dry_asphalt", "wet_asphalt"))
 NOT_OBSERVABLE: dict[str, str] = {
     "sensor_bias": (
         "a pressure offset inside the actuator model's band (2 bar + 5 %) is what a brake-gain "
-        "calibration error looks like; a drum-speed offset inside the tyre's slip range is a "
-        "slip the wheel could have (the free-rolling check sees it only with the brake off)"
+        "calibration error looks like; a drum-speed offset is seen at its onset by the "
+        "wheel-drum momentum balance from about 25–32 mm/s (its allowance, docs/faults.md), "
+        "below that, or without the drum's M_eq, it is a slip the wheel could have (the "
+        "free-rolling check sees it only with the brake off)"
+    ),
+    "sensor_drift": (
+        "a drum-speed drift slower than the momentum balance's allowance over its window "
+        "(≈ 0.6–0.8 m/s² on the tudelft rig, docs/faults.md) looks like slip until it leaves "
+        "the overrun bound; a pressure drift inside the actuator model's trend allowance is "
+        "what a lag calibration error looks like"
     ),
     "sensor_noise": "noise below the sensor's declared noise level is the sensor's own",
     "sensor_stuck": (
