@@ -113,6 +113,7 @@ class DrumMomentum:
         self._last: tuple[float, float, float] | None = None  # v̄, ω̄, Π̄ of the last interval
         self._changes = 0.0  # running sum of the balance's absolute changes (m/s)
         self._r: float | None = None  # r of the latest interval
+        self._start: tuple[float, float, float] | None = None  # interval start: t, ∫v, ∫Π
 
     def check(
         self,
@@ -170,21 +171,22 @@ class DrumMomentum:
         """Take the encoder's new accepted edges; a new interval's r if one arrived. False:
         the wheel is too slow to judge (history started over)."""
         edges, tick_s = self._edges, self.tick_s
+        tick_last = window[-1][0]
+        if tick_last == self._tick_last:  # no new edge: r stands
+            if t_s - edges[-1][0] > self._max_edge_dt:
+                self.reset()  # no edge for too long: slow, or held by the brake
+                return False
+            return True
         new: list[tuple[float, float]] = []
         for tick, count in reversed(window):
             if tick == self._tick_last:
                 break
             new.append((t_s - signed_diff(now, tick, TIMER_BITS) * tick_s, count * dtheta))
-        if not new:
-            if edges and t_s - edges[-1][0] > self._max_edge_dt:
-                self.reset()  # no edge for too long: slow, or held by the brake
-                return False
-            return True
-        self._tick_last = window[-1][0]
+        self._tick_last = tick_last
         for edge in reversed(new):
             if edges and edge[0] - edges[-1][0] > self._max_edge_dt:
                 self.reset()
-                self._tick_last = window[-1][0]
+                self._tick_last = tick_last
                 edges = self._edges
             edges.append(edge)
         while len(edges) > 2 and edges[1][0] <= edges[-1][0] - self._average_s:
@@ -192,12 +194,18 @@ class DrumMomentum:
         (ta, tha), (tb, thb) = edges[0], edges[-1]
         if tb - ta < self._average_s - 1e-9:
             return True  # not yet an interval of L
-        ends = self._integrals(ta), self._integrals(tb)
-        if ends[0] is None or ends[1] is None:
+        start = self._start if self._start is not None and self._start[0] == ta else None
+        if start is None:  # the interval's start moved (most periods it does not)
+            at_a = self._integrals(ta)
+            if at_a is None:
+                return True
+            self._start = start = (ta, *at_a)
+        at_b = self._integrals(tb)
+        if at_b is None:
             return True
         span = tb - ta
-        v_mean = (ends[1][0] - ends[0][0]) / span
-        pi_mean = (ends[1][1] - ends[0][1]) / span
+        v_mean = (at_b[0] - start[1]) / span
+        pi_mean = (at_b[1] - start[2]) / span
         w_mean = (thb - tha) / span
         # H / (R M_eq), H = R M_eq v + I ω + γ_b Π (module docstring)
         self._r = v_mean + self._ir * w_mean + self._gr * pi_mean
