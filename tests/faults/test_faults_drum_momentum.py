@@ -9,9 +9,12 @@ encoder errors of the tudelft preset; sensors carry its noise.
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -134,9 +137,13 @@ def test_bias_below_the_rate_check_is_detected(value):
     assert flagged and FAULT_S <= flagged[0] <= FAULT_S + 0.03
 
 
-def test_bad_day_drum_drift_detected_within_50_ms(tmp_path):
-    """faults_bad_day (1 m/s² drum drift from 1.8 s) in fast mode, the ECU told the drum's M_eq
-    (the runner's ``diagnostics_config`` fills it from ``rig.drum``)."""
+ROOT = Path(__file__).resolve().parents[2]
+ABS_STOPS = sorted(p.stem for p in (ROOT / "scenarios").glob("abs_*.yaml"))
+
+
+def run_with_drum_mass(name: str, out: Path) -> tuple[dict, Any]:
+    """A shipped scenario in fast mode, the ECU told the drum's M_eq (what the runner's
+    ``diagnostics_config`` fills from ``rig.drum`` once wired); summary and monitor trace."""
     from hil_bench.monitor.monitor import Monitor
     from hil_bench.runner.assemble import Assembly, diagnostics_config, monitor_setup
     from hil_bench.runner.inproc import run_inproc
@@ -144,9 +151,8 @@ def test_bad_day_drum_drift_detected_within_50_ms(tmp_path):
     from hil_bench.scenario.load import load_scenario
     from hil_bench.scenario.params import nominal_rig
 
-    root = Path(__file__).resolve().parents[2]
-    scenario = load_scenario(root / "scenarios" / "faults_bad_day.yaml", [])
-    prepare_run_folder(tmp_path, scenario)
+    scenario = load_scenario(ROOT / "scenarios" / f"{name}.yaml", [])
+    prepare_run_folder(out, scenario)
     assembly = Assembly.from_scenario(scenario)
     cfg = diagnostics_config(scenario)
     if cfg.drum_equivalent_mass_kg is None:
@@ -155,13 +161,36 @@ def test_bad_day_drum_drift_detected_within_50_ms(tmp_path):
     period = 1.0 / scenario.controller.rate_hz
     assembly.ecu.diagnostics = EcuDiagnostics(enc.teeth, enc.timer_tick_s, period, cfg)
     monitor = Monitor(monitor_setup(scenario), None)
-    summary = monitor.finish(tmp_path, run_inproc(assembly, monitor, None))
+    summary = monitor.finish(out, run_inproc(assembly, monitor, None))
+    return summary, monitor.trace
+
+
+def drum_flag_times(trace: Any) -> list[float]:
+    return [
+        trace.truth[k].t_s for k, e in sorted(trace.ecu.items())
+        if int(e.fault_flags) & F.DRUM_SPEED_IMPLAUSIBLE
+    ]  # fmt: skip
+
+
+def test_bad_day_drum_drift_detected_within_50_ms(tmp_path):
+    """faults_bad_day: a 1 m/s² drum drift from 1.8 s, under ABS at ≈ 9 m/s."""
+    summary, trace = run_with_drum_mass("faults_bad_day", tmp_path)
     (record,) = [f for f in summary["faults"] if f["kind"] == "sensor_drift"]
     assert record["detected_s"] is not None
     assert record["detected_s"] - record["start_s"] <= 0.05 + 1e-9
-    trace = monitor.trace
-    early = [
-        k for k, e in trace.ecu.items()
-        if int(e.fault_flags) & F.DRUM_SPEED_IMPLAUSIBLE and trace.truth[k].t_s < 1.8
-    ]  # fmt: skip
-    assert early == []  # nothing before the drift (missed edges, noise, frame loss before it)
+    # nothing before the drift (missed edges, pressure noise, frame loss before it)
+    assert [t for t in drum_flag_times(trace) if t < 1.8] == []
+
+
+@pytest.mark.parametrize("name", ABS_STOPS)
+def test_shipped_abs_stops_raise_no_drum_flag_and_do_not_move(name, tmp_path):
+    """Every shipped ABS stop without faults (the μ-jumps among them): the balance holds, so
+    nothing is flagged and every pinned figure is the reference's (a pure addition)."""
+    sys.path.insert(0, str(ROOT / "tests" / "reference"))
+    import reference as ref
+
+    summary, trace = run_with_drum_mass(name, tmp_path)
+    assert drum_flag_times(trace) == []
+    want = json.loads(ref.SUMMARIES.read_text())[name]
+    got = ref.figures(summary)
+    assert [k for k in want if not ref.close(want[k], got[k])] == []
