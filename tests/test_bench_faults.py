@@ -19,6 +19,7 @@ from hil_bench.bench.faults import (
     moving_rms,
     reconvergence_s,
     run_faults_bench,
+    unfinished_row,
 )
 from hil_bench.faults.flags import FaultFlag
 from hil_bench.monitor.summary import SPEED_WARMUP_S
@@ -239,3 +240,12 @@ def test_lockstep_rows_match_fast_mode(tmp_path: Path, mode: str) -> None:
     assert linked["freeze_s"] is None and linked["response"].endswith("(internals n/a)")
     text = format_table(rows)
     assert f"| dry_asphalt ({mode}) | `encoder_dropout` |" in text
+
+
+def test_a_run_without_a_summary_is_a_row_of_its_own() -> None:
+    row = unfinished_row("snow", "can", {"kind": "bus_off", "start_s": 1.0, "end_s": 1.3}, "X")
+    text = format_table([row])
+    assert "| snow (can) | `bus_off` |" in text and "no summary: X" in text
+    assert "- every run finishes with a summary, in every mode and link: NOT met: " in text
+    assert "bus_off@snow (can) (X)" in text
+    assert "not detected, and why" not in text  # not judged: it has no run

@@ -572,7 +572,7 @@ def _row(run: Run, fault: Mapping[str, Any] | None, base: Run | None) -> dict[st
     return row
 
 
-def _unfinished_row(
+def unfinished_row(
     road: str, mode: str, fault: Mapping[str, Any] | None, why: str
 ) -> dict[str, Any]:
     """A run that left no summary: its row says so (issue 14: every run must finish)."""
@@ -640,7 +640,7 @@ def run_faults_bench(
                 base_scenario = load_in_mode(file, [*overrides, "faults=[]"], mode)
                 base = run_mode(base_scenario, where / "none", mode)
                 if isinstance(base, str):
-                    rows.append(_unfinished_row(road, mode, None, base))
+                    rows.append(unfinished_row(road, mode, None, base))
                     continue  # nothing to judge the faults against
                 rows.append(_row(base, None, None) | {"road": road})
                 rows[-1]["reconverge_from"] = _reference_reconvergence(base, faults)
@@ -649,7 +649,7 @@ def run_faults_bench(
                     scenario = load_in_mode(file, [*overrides, f"faults=[{entry}]"], mode)
                     run = run_mode(scenario, where / folder(fault), mode)
                     if isinstance(run, str):
-                        rows.append(_unfinished_row(road, mode, fault, run))
+                        rows.append(unfinished_row(road, mode, fault, run))
                     else:
                         rows.append(_row(run, fault, base) | {"road": road})
         first = roads[0] if roads else "dry_asphalt"
@@ -672,6 +672,8 @@ def _xbs(rmse: float | None, abs_max: float) -> str:
     """The XBS RMSE; for a diverged observer the largest |XBŜ| it published instead."""
     if rmse is not None and rmse < 1e3:
         return f"{rmse:.2f}"
+    if rmse is None and not math.isfinite(abs_max):
+        return "–"  # no run to judge (it left no summary)
     return f"diverged (\\|XBŜ\\| up to {abs_max:.0e})"
 
 
