@@ -18,7 +18,7 @@ class FaultFlag(IntFlag):
     ENCODER_DROPOUT = 1 << 3  #: no edge although the wheel cannot have stopped turning
     DIRECTION_GLITCH = 1 << 4  #: the edge counter stepped backwards
     PRESSURE_IMPLAUSIBLE = 1 << 5  #: range, rate, residual to the actuator model, noise, stuck
-    DRUM_SPEED_IMPLAUSIBLE = 1 << 6  #: range, rate, wheel/drum consistency, momentum, noise, stuck
+    DRUM_SPEED_IMPLAUSIBLE = 1 << 6  #: range, rate, wheel/drum consistency, noise, stuck
     PRESSURE_DROPOUT = 1 << 7  #: the pressure sensor reports no value (invalid sample)
     DRUM_SPEED_DROPOUT = 1 << 8  #: the drum-speed sensor reports no value
     LINK_LOSS = 1 << 9  #: the link counted lost frames
@@ -31,6 +31,9 @@ class FaultFlag(IntFlag):
     CLOCK_JUMP = 1 << 16  #: plant time went backwards or edges lie in the future (a restart)
     #: the plant reports commands it rejected (MAC or freshness; its SecurityStatus frame)
     COMMAND_REJECTED = 1 << 17
+    #: the drum speed leaves the wheel's momentum balance (a slow drift or a bias): reported;
+    #: the ABS keeps regulating (the fallback costs more than the drift, docs/faults.md)
+    DRUM_SPEED_DRIFT = 1 << 18
 
     SENSOR_DROPOUT = PRESSURE_DROPOUT | DRUM_SPEED_DROPOUT
     ENCODER = EDGE_GAP | EXTRA_EDGE | EDGE_JITTER | ENCODER_DROPOUT | DIRECTION_GLITCH
@@ -43,7 +46,7 @@ FLAG_BITS = SimpleNamespace(**{name: int(flag) for name, flag in FaultFlag.__mem
 _F = FaultFlag
 _SENSOR_FLAGS = {
     "pressure": (_F.PRESSURE_IMPLAUSIBLE, _F.PRESSURE_DROPOUT),
-    "drum_speed": (_F.DRUM_SPEED_IMPLAUSIBLE, _F.DRUM_SPEED_DROPOUT),
+    "drum_speed": (_F.DRUM_SPEED_IMPLAUSIBLE | _F.DRUM_SPEED_DRIFT, _F.DRUM_SPEED_DROPOUT),
 }
 _KIND_FLAGS: dict[str, FaultFlag] = {
     "missing_edges": _F.EDGE_GAP,

@@ -110,6 +110,10 @@ def diagnostics_config(scenario: Scenario) -> DiagnosticsConfig:
         drum_speed_noise_std_mps=rig.sensors.drum_speed_noise_std_mps,
         pressure_noise_max_bar=max(0.5, 5 * rig.sensors.pressure_noise_std_bar),
         drum_speed_noise_max_mps=max(0.03, 5 * rig.sensors.drum_speed_noise_std_mps),
+        # the drum's momentum check (a rig constant: ``ecu.nominal`` has no drum section)
+        drum_equivalent_mass_kg=(
+            rig.drum.equivalent_mass_kg if rig.drum.mode == "inertial" else None
+        ),
     )
 
 

@@ -73,7 +73,7 @@ def rig(mass_error: float = 0.0) -> Rig:
 
 
 def drum_flags(specs=(), cfg: DiagnosticsConfig = DRUM, the_rig: Rig | None = None) -> list[float]:
-    """Times of the steps that raised DRUM_SPEED_IMPLAUSIBLE."""
+    """Times of the steps that raised DRUM_SPEED_DRIFT."""
     r = the_rig or rig()
     diag = EcuDiagnostics(r.teeth, TICK_S, PERIOD_S, cfg)
     inj = SensorFaultInjector(list(specs), TICK_S, 3, teeth=r.teeth, control_period_s=PERIOD_S)
@@ -81,7 +81,7 @@ def drum_flags(specs=(), cfg: DiagnosticsConfig = DRUM, the_rig: Rig | None = No
     for t, frame in r.frames(DURATION_S):
         frame = inj.apply(frame, t)
         d = diag.step(t, frame.edges, frame.pressure, frame.drum_speed)
-        if d.flags & F.DRUM_SPEED_IMPLAUSIBLE:
+        if d.flags & F.DRUM_SPEED_DRIFT:
             out.append(t)
     return out
 
@@ -168,7 +168,7 @@ def run_with_drum_mass(name: str, out: Path) -> tuple[dict, Any]:
 def drum_flag_times(trace: Any) -> list[float]:
     return [
         trace.truth[k].t_s for k, e in sorted(trace.ecu.items())
-        if int(e.fault_flags) & F.DRUM_SPEED_IMPLAUSIBLE
+        if int(e.fault_flags) & F.DRUM_SPEED_DRIFT
     ]  # fmt: skip
 
 

@@ -135,8 +135,8 @@ def test_window_is_half_open_and_overlap_clips():
 
 def test_sensor_detectors_follow_the_sensor_parameter():
     assert detector_mask("sensor_bias", {"sensor": "pressure"}) == FaultFlag.PRESSURE_IMPLAUSIBLE
-    assert (
-        detector_mask("sensor_bias", {"sensor": "drum_speed"}) == FaultFlag.DRUM_SPEED_IMPLAUSIBLE
+    assert detector_mask("sensor_bias", {"sensor": "drum_speed"}) == (
+        FaultFlag.DRUM_SPEED_IMPLAUSIBLE | FaultFlag.DRUM_SPEED_DRIFT  # the momentum balance
     )
     assert detector_mask("sensor_dropout", {"sensor": "pressure"}) == FaultFlag.PRESSURE_DROPOUT
     assert FaultFlag.SENSOR_DROPOUT & FaultFlag.DRUM_SPEED_DROPOUT

@@ -143,7 +143,7 @@ class DrumMomentum:
             return F.NONE
         if self._r is None:
             return F.NONE
-        return F.DRUM_SPEED_IMPLAUSIBLE if self.trend.step(self._r, self._changes, 0.0) else F.NONE
+        return F.DRUM_SPEED_DRIFT if self.trend.step(self._r, self._changes, 0.0) else F.NONE
 
     def _record(self, t_s: float, v: float, p_bar: float) -> bool:
         """Integrate v and Π to this period's end; False if the history started over."""
