@@ -6,6 +6,8 @@ import argparse
 import importlib
 import json
 
+from hil_bench.errors import InputError
+
 #: name -> (module in hil_bench.bench, its run function, its formatter, takes ``repeats``).
 #: Modules are imported only when their bench runs.
 TABLE: dict[str, tuple[str, str, str, bool]] = {
@@ -28,6 +30,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", choices=(*BENCHES, "all"), help="which benchmark")
     p.add_argument("--json", action="store_true", help="print the raw result as JSON")
     p.add_argument("--repeats", type=int, default=5, help="repetitions where the bench repeats")
+    p.add_argument(
+        "options",
+        nargs=argparse.REMAINDER,
+        help="after --: the bench's own options, e.g. `hil-bench bench faults -- --roads dry "
+        "--modes fast,zenoh,can` (`python -m hil_bench.bench.NAME --help` lists them)",
+    )
 
 
 def _run_one(name: str, args: argparse.Namespace) -> tuple[object, str]:
@@ -38,6 +46,14 @@ def _run_one(name: str, args: argparse.Namespace) -> tuple[object, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    options = [o for o in args.options if o != "--"] if args.options else []
+    if options:
+        if args.name == "all":
+            raise InputError("bench", "options", "one bench name with options", "all")
+        module = importlib.import_module(f"hil_bench.bench.{TABLE[args.name][0]}")
+        if not hasattr(module, "main"):
+            raise InputError("bench", "options", "no options: this bench has none", options[0])
+        return int(module.main(options))
     names = BENCHES if args.name == "all" else (args.name,)
     for name in names:
         result, text = _run_one(name, args)

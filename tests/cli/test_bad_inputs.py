@@ -356,3 +356,11 @@ def test_soak_duration_must_be_a_finite_positive_time(
     message = _one_line(capsys.readouterr().err, "soak")
     assert message.endswith(f"--duration: expected a positive number of seconds, found {duration}")
     assert not out.exists()
+
+
+def test_bench_options_reach_the_bench_or_exit_2(capsys):
+    assert main(["bench", "plant", "--", "--roads", "dry"]) == 2  # the plant bench has none
+    assert main(["bench", "all", "--", "--roads", "dry"]) == 2
+    with pytest.raises(SystemExit) as exc:  # the fault bench's own parser checks its roads
+        main(["bench", "faults", "--", "--roads", "moon"])
+    assert exc.value.code == 2 and "unknown road(s) moon" in capsys.readouterr().err
