@@ -17,12 +17,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil_bench.cli.run import load_node_plan, parse_rerun
     from hil_bench.monitor.report import format_summary
+    from hil_bench.runner import node_process
     from hil_bench.runner.monitor_node import MonitorNode
     from hil_bench.runner.run import open_rerun
 
     plan = load_node_plan(args)
     mode, url = parse_rerun(args.rerun)
     rerun = open_rerun(mode, plan.run_dir(0), url, plan.scenario(0).name)
+    node_process.freeze_startup()
     try:
         summaries = MonitorNode(plan, rerun).run()
     finally:

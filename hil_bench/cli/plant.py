@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_bench.cli.keygen import node_key
     from hil_bench.cli.run import load_node_plan
     from hil_bench.errors import InputError
-    from hil_bench.runner import priority
+    from hil_bench.runner import node_process
     from hil_bench.runner.plant_node import PlantNode
 
     wait_for = tuple(n.strip() for n in args.wait_for.split(",") if n.strip())
@@ -43,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
             )
     plan = load_node_plan(args)
     scenario = plan.scenario(args.first_stop)
-    priority.for_loop_node(scenario)  # before the link opens: its threads inherit it
+    node_process.for_loop_node(scenario)  # before the link opens: its threads inherit it
+    node_process.freeze_startup()
     key = node_key(args, scenario)
     for stats in PlantNode(plan, wait_for, args.first_stop, key=key).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))

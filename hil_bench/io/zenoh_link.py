@@ -55,6 +55,14 @@ LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
 }
 #: frame name -> its lane
 LANE_OF = {frame: lane for lane, (frames, _, _) in LANES.items() for frame in frames}
+#: The plant's and the ECU's heartbeats once more, for observers (the monitor), on lanes of
+#: their own with DROP: a put of a control lane BLOCKs while any subscriber's queue is full, so
+#: a starved monitor subscribed to the control heartbeats held the plant's loop up to 144 ms
+#: (p99 of a stop, 10-minute Zenoh soak at load ≈ 7). Put at once, not batched (lifecycle).
+OBSERVED_LANE = {
+    "HeartbeatPlant": "observed/heartbeat/plant",
+    "HeartbeatEcu": "observed/heartbeat/ecu",
+}
 #: Longest wait of an observation put for queue room before it is dropped, µs.
 DROP_WAIT_US = 100
 _HEADER = struct.Struct("<HB")  # frame ID, length
@@ -196,6 +204,22 @@ class ZenohLink(Link):
         self._observation_ids = frozenset(
             LAYOUTS[n].frame_id for n, lane in LANE_OF.items() if LANES[lane][2]
         )
+        # an observer (no control frame in) reads the heartbeats on their observed lanes
+        observer = not self.subscribe & {*SENSOR_FRAMES, *COMMAND_FRAMES}
+        subscribed = {OBSERVED_LANE.get(n, LANE_OF[n]) if observer else LANE_OF[n]
+                      for n in self.subscribe}  # fmt: skip
+        #: frame ID -> the observed lane it is also put on
+        self._observed_by_id = {
+            LAYOUTS[n].frame_id: lane for n, lane in OBSERVED_LANE.items() if n in self.publish
+        }
+        for lane in self._observed_by_id.values():
+            self._publishers[lane] = self._session.declare_publisher(
+                self.key(lane),
+                congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.DATA,
+                express=True,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
         for lane in sorted({LANE_OF[n] for n in self.publish}):
             _, priority, observation = LANES[lane]
             congestion = cfg[
@@ -208,7 +232,9 @@ class ZenohLink(Link):
                 express=cfg["express"],
                 reliability=zenoh.Reliability.RELIABLE,
             )
-        for lane in sorted({LANE_OF[n] for n in self.subscribe}):
+        #: the lanes this link reads
+        self.subscribed_lanes = sorted(subscribed)
+        for lane in self.subscribed_lanes:
             self._subscribers.append(
                 self._session.declare_subscriber(
                     self.key(lane), zenoh.handlers.Callback(self._on_sample, indirect=False)
@@ -250,6 +276,8 @@ class ZenohLink(Link):
                 self._held.append(frame)
             else:
                 lanes.setdefault(lane_by_id[frame.frame_id], []).append(frame)
+                if frame.frame_id in self._observed_by_id:
+                    lanes.setdefault(self._observed_by_id[frame.frame_id], []).append(frame)
         for lane, batch in lanes.items():  # in order of each lane's first frame
             self._publishers[lane].put(pack_batch(batch))
         if self._held and time.monotonic() - self._held_since >= self._batch_s:

@@ -24,7 +24,7 @@ from hil_bench.ecu.inbox import Period, PeriodInbox
 from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import PeriodEnd, Truth
-from hil_bench.runner import priority
+from hil_bench.runner import node_process
 from hil_bench.runner.assemble import build_ecu, needs_truth
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
@@ -163,7 +163,7 @@ class _EcuStop:
             "event_latency_ms": percentiles_ms(self.event_age_ns),
             "cpu_cores": (time.process_time() - self._cpu0)
             / max(time.perf_counter() - self._wall0, 1e-9),
-            "scheduler": priority.describe(),
+            "scheduler": node_process.describe(),
             "link": link_delta(link.stats.as_dict(), self.link_before),
             # steps run on the ECU's clock without their marker; markers of steps already run
             "clock_steps": self.inbox.ticks,

@@ -26,7 +26,7 @@ from typing import Any
 from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
-from hil_bench.runner import priority
+from hil_bench.runner import node_process
 from hil_bench.runner.assemble import Assembly
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
@@ -272,7 +272,7 @@ class _Stop:
             "realtime_factor": sim_s / wall_s if wall_s > 0 else None,
             "loop_lateness_ms": percentiles_ms(clock.lateness_ns if clock else []),
             "deadline_misses": clock.misses() if clock else None,
-            "scheduler": priority.describe(),
+            "scheduler": node_process.describe(),
             "command_round_trip_ms": percentiles_ms(self.round_trip_ns),
             "lockstep_timeouts": self.lockstep_timeouts,
             "lockstep_skipped": self.lockstep_skipped,

@@ -61,11 +61,14 @@ def frame_routes() -> dict[str, dict[str, set[str]]]:
 
 def access_control(key_prefix: str = DEFAULT_KEY_PREFIX) -> dict[str, Any]:
     """The router's ``access_control`` section."""
-    from hil_bench.io.zenoh_link import LANE_OF
+    from hil_bench.io.zenoh_link import LANE_OF, OBSERVED_LANE
 
     def lane_keys(frames: set[str]) -> list[str]:
-        # frames travel in lanes, one key each; frames no link carries (yet) have no key
-        return sorted({f"{key_prefix}/{LANE_OF[f]}" for f in frames if f in LANE_OF})
+        # frames travel in lanes, one key each (the heartbeats also on their observed lanes);
+        # frames no link carries (yet) have no key
+        lanes = {LANE_OF[f] for f in frames if f in LANE_OF}
+        lanes |= {OBSERVED_LANE[f] for f in frames if f in OBSERVED_LANE}
+        return sorted(f"{key_prefix}/{lane}" for lane in lanes)
 
     rules, policies = [], []
     for node, route in frame_routes().items():

@@ -303,6 +303,12 @@ def test_the_observer_gets_observation_and_lifecycle_but_no_control_frame(kind, 
             assert observer.route["HeartbeatPlant"] == "monitor"
             assert plant.also_on_monitor == {"HeartbeatPlant"}
             assert ecu.route["HeartbeatPlant"] == "main"
+        else:  # the heartbeats' observed lanes (DROP): a stalled monitor never blocks them
+            assert {"observed/heartbeat/plant", "observed/heartbeat/ecu"} <= set(
+                observer.subscribed_lanes
+            )
+            assert "heartbeat/plant" not in observer.subscribed_lanes
+            assert "heartbeat/plant" in ecu.subscribed_lanes
         deadline = time.monotonic() + 5.0
         while time.monotonic() < deadline:  # until the Zenoh peers have met
             plant.send(Heartbeat("plant", 1, 0))
@@ -318,7 +324,7 @@ def test_the_observer_gets_observation_and_lifecycle_but_no_control_frame(kind, 
                 ecu.send(answer)
         plant.flush(), ecu.flush()
         got = _drain(observer, 0.3)
-    assert Heartbeat("plant", 2, 0) in got and Heartbeat("ecu", 2, 0) in got
+    assert got.count(Heartbeat("plant", 2, 0)) == got.count(Heartbeat("ecu", 2, 0)) == 1
     truth = [x for x in flatten(plant_msgs) if isinstance(x, Truth)]
     estimates = [x for k in range(6) for x in ecu_messages(5, k) if not isinstance(x, BrakeCommand)]
     observed = [x for x in got if not isinstance(x, Heartbeat)]

@@ -147,7 +147,7 @@ def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
     summary = json.loads((out / "summary.json").read_text())
     timing = summary["timing"]
     assert timing["realtime_factor"] > 0  # how close to 1: `hil-bench bench closed-loop`
-    # the loop at transport.priority's SCHED_FIFO 50 where the machine allows it (priority.py)
+    # the loop at transport.priority's SCHED_FIFO 50 where the machine allows it (node_process.py)
     permitted = (
         subprocess.run(
             [

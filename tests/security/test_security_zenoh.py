@@ -18,7 +18,7 @@ from hil_bench.errors import InputError
 from hil_bench.io.codec import FrameEncoder, frame_names
 from hil_bench.io.heartbeat import Heartbeat
 from hil_bench.io.link import ROLES, open_link
-from hil_bench.io.zenoh_link import LANE_OF, pack_batch
+from hil_bench.io.zenoh_link import LANE_OF, OBSERVED_LANE, pack_batch
 from hil_bench.messages import BrakeCommand
 from hil_bench.security.certs import SESSIONS, cert_files, common_name, make_certificates
 from hil_bench.security.secured_pdu import SECURED_FRAMES
@@ -90,9 +90,13 @@ def test_a_node_may_put_exactly_the_frames_its_link_role_publishes():
         publish, subscribe = ROLES[node]
         sent = frame_names(publish) | extra.get(node, set())
         expected = {f"{PREFIX}/{LANE_OF[n]}" for n in sent if n in LANE_OF}
+        expected |= {f"{PREFIX}/{OBSERVED_LANE[n]}" for n in sent if n in OBSERVED_LANE}
         assert set(rules[f"{node}-put"]["key_exprs"]) == expected
         delivered = set(rules[f"{node}-deliver"]["key_exprs"])
         assert {f"{PREFIX}/{LANE_OF[n]}" for n in frame_names(subscribe)} <= delivered
+    # the monitor reads the plant's and the ECU's heartbeats on their observed lanes
+    monitor_in = set(rules["monitor-deliver"]["key_exprs"])
+    assert {f"{PREFIX}/observed/heartbeat/plant", f"{PREFIX}/observed/heartbeat/ecu"} <= monitor_in
     assert f"{PREFIX}/truth" not in rules["ecu-deliver"]["key_exprs"]
     assert set(rules["monitor-put"]["key_exprs"]) == {f"{PREFIX}/heartbeat/monitor"}
     assert {s["id"]: s["cert_common_names"] for s in acl["subjects"]} == {

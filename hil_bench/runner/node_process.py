@@ -1,4 +1,7 @@
-"""Real-time scheduling of the loop's processes, the plant and the ECU, in realtime mode.
+"""A node process's set-up for time-critical work: real-time scheduling, and no long
+collector pauses.
+
+**Scheduling** of the loop's processes, the plant and the ECU, in realtime mode.
 
 At normal priority (Linux SCHED_OTHER) a node shares the cores with every other runnable
 process, so the loop's timing is the machine's load: with four other sessions' tests running
@@ -16,10 +19,20 @@ A thread inherits the policy of the thread that starts it: :func:`apply` runs be
 opens its link, so the link's receive threads (python-can's, Zenoh's runtime) share it.
 Without the privilege (CAP_SYS_NICE or an RLIMIT_RTPRIO, e.g. in an unprivileged container)
 the node runs at normal priority and says so; its stats record what it ran at.
+
+**Collector pauses.** CPython's full (generation 2) collection walks every tracked object, and
+a node holds some 10⁶ of them once numpy, scipy, numba, cantools and Zenoh are imported: one
+such pass stopped a realtime plant for 35–76 ms, the monitor for up to 162 ms (a 90 s Zenoh
+soak, `gc.callbacks` timing every process), and a few a stop explain the stops of a 10-minute
+soak whose lateness p99 was 100–144 ms while the others' was 0.01 ms. :func:`freeze_startup`
+collects once and moves what start-up made into the permanent generation (``gc.freeze``,
+meant for this): later full passes walk only what the run itself made. Nothing is disabled:
+cycles made during a stop are still collected.
 """
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from typing import TYPE_CHECKING
@@ -39,7 +52,7 @@ def apply(priority: int) -> str:
             print(
                 f"warning: SCHED_FIFO {priority} refused ({exc.strerror}): the loop runs at "
                 "normal priority, its timing shares the machine's load (transport.priority, "
-                "hil_bench/runner/priority.py)",
+                "hil_bench/runner/node_process.py)",
                 file=sys.stderr,
             )
     return describe()
@@ -60,3 +73,10 @@ def for_loop_node(scenario: Scenario) -> str:
     waits for every frame whatever the load, so it keeps normal scheduling."""
     transport = scenario.transport
     return apply(transport.priority if transport.mode == "realtime" else 0)
+
+
+def freeze_startup() -> None:
+    """Collect once, then leave everything made so far out of later collections (module
+    docstring); call when the imports and the set-up are done, before the first stop."""
+    gc.collect()
+    gc.freeze()

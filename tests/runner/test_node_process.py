@@ -1,6 +1,6 @@
-"""The loop's real-time scheduling (hil_bench/runner/priority.py), in real child processes:
-the policy the kernel reports for the process and for a thread it starts afterwards, and the
-warning where the privilege is missing."""
+"""A node process's set-up (hil_bench/runner/node_process.py), in real child processes: the
+scheduling policy the kernel reports for the process and for a thread it starts afterwards, the
+warning where the privilege is missing, and the collector's view after the start-up freeze."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 
 CHILD = """
 import json, os, sys, threading
-from hil_bench.runner import priority
-got = priority.apply(int(sys.argv[1]))
+from hil_bench.runner import node_process
+got = node_process.apply(int(sys.argv[1]))
 seen = {}
 t = threading.Thread(target=lambda: seen.update(policy=os.sched_getscheduler(0)))
 t.start(); t.join()
@@ -60,3 +60,31 @@ def test_a_priority_out_of_range_is_refused_with_exit_2(scenarios_dir, capsys):
     scenario = str(scenarios_dir / "abs_dry_asphalt.yaml")
     assert main(["validate", scenario, "--set", "transport.priority=100"]) == 2
     assert "transport.priority" in capsys.readouterr().err
+
+
+FREEZE_CHILD = """
+import gc, json
+import hil_bench.runner.ecu_node  # a node's imports: numpy, scipy, numba, cantools, zenoh
+from hil_bench.runner import node_process
+tracked = len(gc.get_objects())
+node_process.freeze_startup()
+class Cycle:
+    pass
+a, b = Cycle(), Cycle()
+a.other, b.other = b, a
+del a, b
+print(json.dumps({"tracked": tracked, "frozen": gc.get_freeze_count(),
+                  "left": len(gc.get_objects()), "collected": gc.collect()}))
+"""
+
+
+def test_start_up_objects_leave_the_collector_and_later_cycles_are_still_collected():
+    done = subprocess.run(
+        [sys.executable, "-c", FREEZE_CHILD], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout)
+    # what a full collection walks after start-up: a few objects, not the imports' ~10^5
+    assert got["tracked"] > 50_000 and got["frozen"] > 0.9 * got["tracked"]
+    assert got["left"] < 1_000
+    assert got["collected"] >= 2  # the two objects of the cycle made after the freeze
