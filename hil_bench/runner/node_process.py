@@ -59,20 +59,48 @@ def apply(priority: int) -> str:
 
 
 def describe() -> str:
-    """The calling thread's scheduling: ``fifo 50``, ``other``."""
+    """The calling thread's scheduling: ``fifo 50``, ``fifo 50 cpu 1``, ``other``."""
     policy = os.sched_getscheduler(0)
-    if policy == os.SCHED_FIFO:
-        return f"fifo {os.sched_getparam(0).sched_priority}"
-    if policy == os.SCHED_RR:
-        return f"rr {os.sched_getparam(0).sched_priority}"
-    return "other"
+    names = {os.SCHED_FIFO: "fifo", os.SCHED_RR: "rr"}
+    if policy not in names:
+        return "other"
+    text = f"{names[policy]} {os.sched_getparam(0).sched_priority}"
+    cpus = os.sched_getaffinity(0)
+    return f"{text} cpu {min(cpus)}" if len(cpus) == 1 else text
 
 
-def for_loop_node(scenario: Scenario) -> str:
-    """A plant or ECU process: the scenario's ``transport.priority`` in realtime mode; lockstep
-    waits for every frame whatever the load, so it keeps normal scheduling."""
+def for_loop_node(scenario: Scenario, node: str) -> str:
+    """A plant or ECU process: the scenario's ``transport.priority`` in realtime mode, each on a
+    CPU of its own where there are two (:func:`pin`); lockstep waits for every frame whatever
+    the load, so it keeps normal scheduling."""
     transport = scenario.transport
-    return apply(transport.priority if transport.mode == "realtime" else 0)
+    described = apply(transport.priority if transport.mode == "realtime" else 0)
+    if described != "other":
+        pin(node)
+    return describe()
+
+
+#: The CPU of each loop node, counted from the last one the process may use.
+_CPU_FROM_LAST = {"plant": 1, "ecu": 2}
+
+
+def pin(node: str) -> None:
+    """Keep a real-time node on a CPU of its own (the plant the last, the ECU the one before):
+    Linux throttles real-time tasks that take more than 95 % of a CPU (``RT throttling
+    activated`` appeared on this VM with both nodes at SCHED_FIFO and unpinned), and two loop
+    nodes sharing one CPU add up; with fewer than two CPUs nothing is pinned."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) >= 2:
+        os.sched_setaffinity(0, {cpus[-_CPU_FROM_LAST[node]]})
+
+
+def spin_s() -> float:
+    """How long the realtime plant spins before each deadline: none at a real-time priority
+    (woken within ≈ 0.2 ms, p99 0.14–0.18 ms on this loaded VM, and spinning would take 0.17 of
+    a core from the RT budget), :data:`~hil_bench.runner.pacing.SPIN_S` otherwise."""
+    from hil_bench.runner.pacing import SPIN_S
+
+    return 0.0 if describe() != "other" else SPIN_S
 
 
 def freeze_startup() -> None:

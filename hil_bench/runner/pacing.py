@@ -22,9 +22,10 @@ SPIN_S = 200e-6
 class PeriodClock:
     """Deadlines t0 + k·period on ``time.monotonic_ns``; records the lateness of each wake-up."""
 
-    def __init__(self, period_s: float, t0_ns: int | None = None) -> None:
+    def __init__(self, period_s: float, t0_ns: int | None = None, spin_s: float = SPIN_S) -> None:
         self.period_ns = round(period_s * 1e9)
         self.t0_ns = time.monotonic_ns() if t0_ns is None else t0_ns
+        self.spin_ns = round(spin_s * 1e9)
         self.lateness_ns: list[int] = []
 
     def deadline_ns(self, k: int) -> int:
@@ -36,7 +37,7 @@ class PeriodClock:
         Returns and records the lateness in ns.
         """
         target = self.deadline_ns(k)
-        spin_from = target - round(SPIN_S * 1e9)
+        spin_from = target - self.spin_ns
         while (now := time.monotonic_ns()) < spin_from:
             remaining_s = (spin_from - now) * 1e-9
             if poll is not None:

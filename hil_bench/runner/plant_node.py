@@ -159,7 +159,9 @@ class _Stop:
     def run(self, run_dir: Any) -> dict[str, Any]:
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
-        clock = PeriodClock(self.period_s) if self.mode == "realtime" else None
+        clock = None
+        if self.mode == "realtime":
+            clock = PeriodClock(self.period_s, spin_s=node_process.spin_s())
         if clock is not None:
             write_clock(run_dir, clock.t0_ns)
         steps = self._loop(clock)
