@@ -32,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=int, default=5, help="repetitions where the bench repeats")
     p.add_argument(
         "options",
-        nargs=argparse.REMAINDER,
+        nargs="*",
         help="after --: the bench's own options, e.g. `hil-bench bench faults -- --roads dry "
         "--modes fast,zenoh,can` (`python -m hil_bench.bench.NAME --help` lists them)",
     )
@@ -46,7 +46,7 @@ def _run_one(name: str, args: argparse.Namespace) -> tuple[object, str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    options = [o for o in args.options if o != "--"] if args.options else []
+    options = list(args.options)
     if options:
         if args.name == "all":
             raise InputError("bench", "options", "one bench name with options", "all")
