@@ -25,6 +25,11 @@ class BrakeModel:
         self.delay_steps = max(0, round(cfg.brake_delay_s / period_s))
         self.gain = 1.0 - math.exp(-period_s / cfg.brake_time_constant_s)  # exact lag step
         self._rate = cfg.max_pressure_rate_bar_per_s * period_s
+        self._p_max = cfg.max_pressure_bar
+        # the band of :meth:`implausible`, its terms in the order they are added
+        self._band_abs = cfg.pressure_residual_bar
+        self._band_rel = cfg.pressure_residual_rel
+        self._band_noise = 4 * cfg.pressure_noise_std_bar
         self.reset()
 
     def reset(self) -> None:
@@ -37,30 +42,38 @@ class BrakeModel:
         self.change = 0.0
 
     def step(self, cmd_bar: float | None) -> float | None:
-        p_max = self.cfg.max_pressure_bar
+        p_max = self._p_max
         if cmd_bar is not None:
-            cmd_bar = min(max(cmd_bar, 0.0), p_max)
-        self.commands.append(cmd_bar)
-        delayed = self.commands.popleft()
-        if self.p is None or delayed is None:
+            cmd_bar = _clip(cmd_bar, 0.0, p_max)
+        commands = self.commands
+        commands.append(cmd_bar)
+        delayed = commands.popleft()
+        p_prev = self.p
+        if p_prev is None or delayed is None:
             self.change = 0.0
-            return self.p
+            return p_prev
         rate = self._rate
-        dp = min(max((delayed - self.p) * self.gain, -rate), rate)
-        p = min(max(self.p + dp, 0.0), p_max)
-        self.change, self.p = p - self.p, p
+        dp = _clip((delayed - p_prev) * self.gain, -rate, rate)  # lag, then rate limit
+        p = _clip(p_prev + dp, 0.0, p_max)  # saturation
+        self.change, self.p = p - p_prev, p
         return p
 
     def implausible(self, measured_bar: float, predicted_bar: float) -> bool:
         """The measured pressure lies outside the model's band (module docstring)."""
-        c = self.cfg
         tol = (
-            c.pressure_residual_bar
-            + c.pressure_residual_rel * predicted_bar
+            self._band_abs
+            + self._band_rel * predicted_bar
             + 1.5 * abs(self.change)  # ± one period of timing
-            + 4 * c.pressure_noise_std_bar
+            + self._band_noise  # 4 σ of the sensor noise
         )
         return abs(measured_bar - predicted_bar) > tol
+
+
+def _clip(value: float, lo: float, hi: float) -> float:
+    """``min(max(value, lo), hi)`` with the builtins' exact results (NaN passes through, the
+    first argument wins ties), written out: the two builtin calls cost ≈ 0.8 µs here."""
+    value = lo if lo > value else value
+    return hi if hi < value else value
 
 
 _Sample = tuple[float, float, float]  # residual, model pressure, model change per period

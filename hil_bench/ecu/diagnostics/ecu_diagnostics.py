@@ -31,6 +31,14 @@ from hil_bench.messages import (
 #: control periods behind the recent pressure bound
 PRESSURE_HISTORY_STEPS = 32
 _PRESSURE_BAD = F.PRESSURE_IMPLAUSIBLE | F.PRESSURE_DROPOUT
+# the flags the per-period path reads, as module constants (a namespace lookup each saved)
+_CLOCK_JUMP, _STALE_INPUT, _ENCODER, _ENCODER_DROPOUT = (
+    F.CLOCK_JUMP, F.STALE_INPUT, F.ENCODER, F.ENCODER_DROPOUT
+)  # fmt: skip
+_PRESSURE_IMPLAUSIBLE, _PRESSURE_DROPOUT = F.PRESSURE_IMPLAUSIBLE, F.PRESSURE_DROPOUT
+_DRUM_SPEED_IMPLAUSIBLE, _DRUM_SPEED_DROPOUT = F.DRUM_SPEED_IMPLAUSIBLE, F.DRUM_SPEED_DROPOUT
+_isfinite = math.isfinite
+_INF = math.inf
 
 
 class EcuDiagnostics:
@@ -81,6 +89,10 @@ class EcuDiagnostics:
         self._pressure_margin = (
             4 * cfg.pressure_noise_std_bar + cfg.max_pressure_rate_bar_per_s * control_period_s
         )
+        # _bounds: the drum cap's noise terms and slip factor (v + 3σ + 2 LSB)(1 + κ)/R
+        self._drum_noise3 = 3 * cfg.drum_speed_noise_std_mps
+        self._drum_lsb2 = 2 * DRUM_SPEED_RESOLUTION_MPS
+        self._drum_slip = 1 + self.wheel_drum.overrun_slip
         self.reset()
 
     def reset(self) -> None:
@@ -113,40 +125,43 @@ class EcuDiagnostics:
         the link's age limit, where a link measures it). ``plant_watchdog``: the plant's
         :class:`PeriodEnd` bit.
         """
-        if not math.isfinite(t_s / self.tick_s):  # no plant time: nothing can be judged
-            return self.policy.step(self._t_prev or 0.0, F.CLOCK_JUMP, False)
-        flags = F.NONE
-        if self._t_prev is not None:
-            if t_s < self._t_prev:  # the plant restarted: start over
+        tick_s = self.tick_s
+        if not _isfinite(t_s / tick_s):  # no plant time: nothing can be judged
+            return self.policy.step(self._t_prev or 0.0, _CLOCK_JUMP, False)
+        flags = 0
+        t_prev = self._t_prev
+        if t_prev is not None:
+            if t_s < t_prev:  # the plant restarted: start over
                 self.reset()
-                flags |= F.CLOCK_JUMP
-            elif t_s - self._t_prev > self.cfg.stale_after_s:
-                flags |= F.STALE_INPUT  # no period reached us for a while
+                flags = _CLOCK_JUMP
+            elif t_s - t_prev > self.cfg.stale_after_s:
+                flags = _STALE_INPUT  # no period reached us for a while
         if self._t_start is None:
             self._t_start = t_s
         self._t_prev = t_s
         held = self.policy.held(t_s)  # raised within hold_s before this step
-        now = round(t_s / self.tick_s) % TIMER_MODULUS
+        now = round(t_s / tick_s) % TIMER_MODULUS
         if link_events or plant_watchdog:
             flags |= link_flags(link_events, plant_watchdog)
         p_bar, pf = self._pressure(t_s, now, pressure, pressure_cmd_bar, plant_watchdog)
         v, df = self._drum_sample(t_s, now, drum_speed)
         flags |= pf | df
-        p_ok = p_bar is not None and not ((held | flags) & F.PRESSURE_IMPLAUSIBLE)
-        p_hi = self._p_recent.max if p_ok else math.inf
+        p_ok = p_bar is not None and not ((held | flags) & _PRESSURE_IMPLAUSIBLE)
+        p_hi = self._p_recent.max if p_ok else _INF
         self._bounds(p_hi, v, held | flags)
-        enc = F.NONE
         encoder, dyn = self.encoder, self.dyn
-        for e in edges:
-            enc |= encoder.edge(e, now, dyn)
+        if edges:
+            enc = 0
+            for e in edges:
+                enc |= encoder.edge(e, now, dyn)
+            flags |= enc
         if encoder.dropout(now, dyn):
-            enc |= F.ENCODER_DROPOUT
-        flags |= enc
-        encoder_ok = not ((held | flags) & F.ENCODER)
+            flags |= _ENCODER_DROPOUT
+        encoder_ok = not ((held | flags) & _ENCODER)
         if flags & _PRESSURE_BAD:
-            p_hi = math.inf
+            p_hi = _INF
         flags |= self.wheel_drum.check(t_s, now, v, encoder if encoder_ok else None, p_hi)
-        anomaly, encoder.anomaly = encoder.anomaly or bool(flags & F.CLOCK_JUMP), False
+        anomaly, encoder.anomaly = encoder.anomaly or bool(flags & _CLOCK_JUMP), False
         return self.policy.step(t_s, flags, anomaly)
 
     @property
@@ -165,32 +180,35 @@ class EcuDiagnostics:
         cmd_bar: float | None,
         watchdog: bool,
     ) -> tuple[float | None, int]:
-        if cmd_bar is not None and not math.isfinite(cmd_bar):
+        if cmd_bar is not None and not _isfinite(cmd_bar):
             cmd_bar = None
-        predicted = self.brake.step(cmd_bar)
+        brake = self.brake
+        predicted = brake.step(cmd_bar)
         if sample is None:  # not received: the link counts the loss; stale if it lasts
             return None, self.pressure_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
         flags = self.pressure_timing.age_flags(t_s, now, sample.t_ticks)
         if not sample.valid:
-            return None, flags | F.PRESSURE_DROPOUT
+            return None, flags | _PRESSURE_DROPOUT
         value = sample.pressure_bar
-        if not math.isfinite(value):
+        if not _isfinite(value):
             self.pressure.check(t_s, value, value)
-            return None, flags | F.PRESSURE_IMPLAUSIBLE
+            return None, flags | _PRESSURE_IMPLAUSIBLE
         if (predicted is None and cmd_bar is not None) or watchdog:
-            self.brake.sync(value)  # start, or the plant holds its own safe pressure
+            brake.sync(value)  # start, or the plant holds its own safe pressure
             self.pressure_trend.forget()
             predicted = None
         residual = value
         if predicted is not None:
             residual = value - predicted
-            if self.brake.implausible(value, predicted):
-                flags |= F.PRESSURE_IMPLAUSIBLE
-            if self.pressure_trend.step(residual, predicted, self.brake.change):
-                flags |= F.PRESSURE_IMPLAUSIBLE
+            if brake.implausible(value, predicted):
+                flags |= _PRESSURE_IMPLAUSIBLE
+            if self.pressure_trend.step(residual, predicted, brake.change):  # stateful: always
+                flags |= _PRESSURE_IMPLAUSIBLE
         if self.pressure.check(t_s, value, residual):
-            flags |= F.PRESSURE_IMPLAUSIBLE
-        self._p_recent.push(max(value, predicted or 0.0))
+            flags |= _PRESSURE_IMPLAUSIBLE
+        # the recent pressure bound: max(measured, model), the builtin written out
+        model = predicted or 0.0
+        self._p_recent.push(model if model > value else value)
         return value, flags
 
     def _drum_sample(
@@ -200,10 +218,10 @@ class EcuDiagnostics:
             return None, self.drum_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
         flags = self.drum_timing.age_flags(t_s, now, sample.t_ticks)
         if not sample.valid:
-            return None, flags | F.DRUM_SPEED_DROPOUT
+            return None, flags | _DRUM_SPEED_DROPOUT
         v = sample.speed_mps
         if self.drum.check(t_s, v, v):
-            return None, flags | F.DRUM_SPEED_IMPLAUSIBLE
+            return None, flags | _DRUM_SPEED_IMPLAUSIBLE
         self.wheel_drum.drum.push(t_s, v)
         return v, flags
 
@@ -213,15 +231,16 @@ class EcuDiagnostics:
         """Refresh the motion bounds from the pressure the brake can have had recently
         (``p_hi``, inf: unknown) and the drum speed ``v``; ``seen``: flags held or raised."""
         cfg, dyn = self.cfg, self.dyn
-        if p_hi != math.inf and self._p_recent.size:
-            dyn.pressure_hi_bar = min(p_hi + self._pressure_margin, cfg.max_pressure_bar)
-            dyn.recent_span_s = (self._p_recent.size - 1) * self.period_s
+        p_max = cfg.max_pressure_bar
+        size = self._p_recent.size
+        if p_hi != _INF and size:
+            p_hi += self._pressure_margin
+            # min(p_hi + margin, P_max), the builtin written out
+            dyn.set_recent(p_max if p_max < p_hi else p_hi, (size - 1) * self.period_s)
         else:
-            dyn.pressure_hi_bar = cfg.max_pressure_bar
-            dyn.recent_span_s = 0.0
-        dyn.refresh()
-        if v is not None and not seen & F.DRUM_SPEED_IMPLAUSIBLE:
-            v_hi = v + 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
-            dyn.drum_cap_radps = v_hi * (1 + self.wheel_drum.overrun_slip) / cfg.radius_m
+            dyn.set_recent(p_max, 0.0)
+        if v is not None and not seen & _DRUM_SPEED_IMPLAUSIBLE:
+            v_hi = v + self._drum_noise3 + self._drum_lsb2
+            dyn.drum_cap_radps = v_hi * self._drum_slip / cfg.radius_m
         else:
             dyn.drum_cap_radps = None

@@ -58,6 +58,7 @@ from hil_bench.messages import EDGE_COUNT_BITS, TIMER_BITS, EncoderEdge
 
 _OMEGA_MIN_RADPS = 0.01  # below, the wheel counts as stopped: no timing bound applies
 _STEP_FLAGS = {REORDERED: F.LINK_REORDER, DUPLICATE: F.LINK_DUPLICATE}
+_EDGE_GAP, _EDGE_JITTER = F.EDGE_GAP, F.EDGE_JITTER
 
 
 class Interval(NamedTuple):
@@ -74,7 +75,7 @@ class WheelBounds:
 
     def __init__(self, cfg: DiagnosticsConfig) -> None:
         self.cfg = cfg
-        k = 1.0 + cfg.model_tolerance
+        k = self._k_model = 1.0 + cfg.model_tolerance
         self._brake_decel_per_bar = k * cfg.brake_gain_nm_per_bar / cfg.inertia_kgm2
         drum_term = cfg.max_drum_accel_mps2 / cfg.radius_m
         # slides Part I: I ω̇ = −R F_x − γ_b P_b, |F_x| ≤ μ_max F_z
@@ -87,6 +88,9 @@ class WheelBounds:
         self.decel_any = self._brake_decel_per_bar * cfg.max_pressure_bar + self._decel_base
         self._jerk_brake = cfg.brake_gain_nm_per_bar * cfg.max_pressure_rate_bar_per_s
         self._jerk_tyre = cfg.radius_m * cfg.vertical_load_n * cfg.xbs_max
+        self._radius = cfg.radius_m
+        self._drum_accel = cfg.max_drum_accel_mps2
+        self._inertia = cfg.inertia_kgm2
         self.recent_span_s = 0.0  #: spans up to this long saw at most ``pressure_hi_bar``
         self.pressure_hi_bar = cfg.max_pressure_bar
         self.drum_cap_radps: float | None = None
@@ -96,19 +100,21 @@ class WheelBounds:
         """Recompute the recent deceleration bound after ``pressure_hi_bar`` changed."""
         self.decel_recent = self._brake_decel_per_bar * self.pressure_hi_bar + self._decel_base
 
+    def set_recent(self, pressure_hi_bar: float, span_s: float) -> None:
+        """Spans up to ``span_s`` saw at most ``pressure_hi_bar``: set both and refresh."""
+        self.pressure_hi_bar = pressure_hi_bar
+        self.recent_span_s = span_s
+        self.decel_recent = self._brake_decel_per_bar * pressure_hi_bar + self._decel_base
+
     def decel_max(self, span_s: float) -> float:
         """Largest wheel deceleration over a span ending now (rad/s²)."""
         return self.decel_recent if span_s <= self.recent_span_s else self.decel_any
 
     def jerk_max(self, accel: float, v_mps: float) -> float:
         """|α̇| ≤ (γ_b Ṗ + R F_z |dμ/dλ| |λ̇|)/I, λ̇ = (R α − (1+λ) v̇)/v."""
-        c = self.cfg
-        slip_rate = (c.radius_m * accel + c.max_drum_accel_mps2) / max(v_mps, 1e-3)
-        return (
-            (1.0 + c.model_tolerance)
-            * (self._jerk_brake + self._jerk_tyre * slip_rate)
-            / c.inertia_kgm2
-        )
+        v_mps = 1e-3 if v_mps < 1e-3 else v_mps  # max(v, 1 mm/s), the builtin written out
+        slip_rate = (self._radius * accel + self._drum_accel) / v_mps
+        return self._k_model * (self._jerk_brake + self._jerk_tyre * slip_rate) / self._inertia
 
 
 class EncoderMonitor:
@@ -124,6 +130,11 @@ class EncoderMonitor:
         self.k_window = max(4, self.per_rev // 4)
         order_pitch = cfg.harmonic_order_max * self.dtheta
         self._jitter_smooth = cfg.harmonic_error_max_rad * order_pitch**3
+        # _jitter's constant factors: Δθ³, the encoder errors' 8 (e_edge + smooth), 4 ticks
+        self._dtheta3 = self.dtheta**3
+        self._jitter_err8 = 8 * (cfg.edge_angle_error_max_rad + self._jitter_smooth)
+        self._ticks4_s = 4 * tick_s
+        self._radius = cfg.radius_m
         self._dropout_need = cfg.dropout_edges * self.dtheta + 2 * (
             cfg.edge_angle_error_max_rad + cfg.harmonic_error_max_rad
         )
@@ -147,7 +158,7 @@ class EncoderMonitor:
         self.count = 0  # unwrapped edge count
         self.accepted: deque[Interval] = deque(maxlen=3)
         self.candidates: list[Interval] = []
-        self.unit: list[int] = []  # ticks of edges one count apart (third differences)
+        self.unit: list[int] = []  # ticks of the last four edges one count apart (Δ³t)
         self.window: deque[tuple[int, int]] = deque(maxlen=self.k_window + 1)
         self.rev: deque[tuple[int, int]] = deque(maxlen=self.per_rev + 1)
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
@@ -177,12 +188,19 @@ class EncoderMonitor:
         return d
 
     def interval(self, n: int, a: int, b: int) -> Interval:
-        tau = signed_diff(b, a, TIMER_BITS) * self.tick_s
+        return self._interval(n, a, b, signed_diff(b, a, TIMER_BITS))
+
+    def _interval(self, n: int, a: int, b: int, dt_ticks: int) -> Interval:
+        """:meth:`interval` with the ticks from ``a`` to ``b`` already known."""
+        tick = self.tick_s
+        tau = dt_ticks * tick
         phi = n * self.dtheta
-        d = self.spacing_error(n)
-        lo = phi * (1 - d) / (tau + self.tick_s)
-        hi = phi * (1 + d) / (tau - self.tick_s) if tau > self.tick_s else math.inf
-        return Interval(lo, hi, a, b)
+        d = self._spacing.get(n)
+        if d is None:
+            d = self.spacing_error(n)
+        lo = phi * (1 - d) / (tau + tick)
+        hi = phi * (1 + d) / (tau - tick) if tau > tick else math.inf
+        return _new_interval(Interval, (lo, hi, a, b))
 
     def verdict(self, refs: Iterable[Interval], new: Interval, dyn: WheelBounds) -> int:
         """−1: slower than any reference allows, +1: faster than any allows, 0: consistent.
@@ -192,11 +210,15 @@ class EncoderMonitor:
         interval look wrong."""
         slow = fast = True
         recent_span, recent, decel_any = dyn.recent_span_s, dyn.decel_recent, dyn.decel_any
-        for ref in refs:
-            span = signed_diff(new.b, ref.a, TIMER_BITS) * self.tick_s
+        accel_max, tick = dyn.accel_max, self.tick_s
+        new_lo, new_hi, _, new_b = new
+        for ref_lo, ref_hi, ref_a, _ in refs:
+            span = signed_diff(new_b, ref_a, TIMER_BITS) * tick
             decel = recent if span <= recent_span else decel_any  # dyn.decel_max(span)
-            slow &= new.hi < ref.lo - decel * span
-            fast &= new.lo > ref.hi + dyn.accel_max * span
+            slow &= new_hi < ref_lo - decel * span
+            fast &= new_lo > ref_hi + accel_max * span
+            if not (slow or fast):
+                return 0  # consistent with this reference: the verdict cannot change
         return -1 if slow else 1 if fast else 0
 
     # -- per edge --------------------------------------------------------------------------
@@ -212,8 +234,9 @@ class EncoderMonitor:
             return F.NONE
         a, last_c = self.last
         dc = signed_diff(c, last_c, EDGE_COUNT_BITS)
-        kind = classify_step(signed_diff(t, a, TIMER_BITS), dc)
-        if kind in _STEP_FLAGS:
+        dt = signed_diff(t, a, TIMER_BITS)
+        kind = classify_step(dt, dc)
+        if kind != FORWARD and kind in _STEP_FLAGS:
             return _STEP_FLAGS[kind]  # the last edge stays the reference
         self.last = (t, c)
         self._refs = None  # the dropout references change with the last edge
@@ -223,7 +246,7 @@ class EncoderMonitor:
             self.anomaly = True
             self._forget()
             return F.DIRECTION_GLITCH if kind == BACKWARDS else F.EXTRA_EDGE
-        new = self.interval(dc, a, t)
+        new = self._interval(dc, a, t, dt)
         verdict = self.verdict(self.accepted, new, dyn) if self.accepted else None
         if dyn.drum_cap_radps is not None and new.lo > 1.5 * dyn.drum_cap_radps:
             verdict = 1  # faster than the drum allows, by far more than any slip
@@ -252,27 +275,36 @@ class EncoderMonitor:
 
     def _accept(self, new: Interval, dc: int, dyn: WheelBounds) -> int:
         self.accepted.append(new)
-        self.candidates = []
+        if self.candidates:
+            self.candidates = []
+        a, b, count = new.a, new.b, self.count
         for hist in (self.window, self.rev):
             if not hist:
-                hist.append((new.a, self.count - dc))
-            hist.append((new.b, self.count))
+                hist.append((a, count - dc))
+            hist.append((b, count))
         self._summaries_valid = False
+        unit = self.unit
         if dc > 1:
-            self.unit = [new.b]
+            unit[:] = (b,)
             self._forget_jitter()
-            return F.EDGE_GAP  # edges not received (the count is right)
-        self.unit = [*self.unit[-3:], new.b] if self.unit else [new.a, new.b]
-        return self._jitter(dyn) | self._timing_noise(new)
+            return _EDGE_GAP  # edges not received (the count is right)
+        if unit:  # the last four edges one count apart
+            unit.append(b)
+            if len(unit) > 4:
+                del unit[0]
+        else:
+            unit += (a, b)
+        return self._jitter(dyn) | self._timing_noise(b - a)
 
-    def _timing_noise(self, new: Interval) -> int:
-        """The fourth-difference statistic of the module docstring (EDGE_JITTER).
+    def _timing_noise(self, dt_ticks: int) -> int:
+        """The fourth-difference statistic of the module docstring (EDGE_JITTER), given the
+        new one-count interval's timer difference ``b − a``.
 
         From the last 4·s one-count intervals (s = edges of one kind per tooth), summed s at
         a time to J1..J4: Δ⁴t = J4 − 3 J3 + 3 J2 − J1 (Δ⁴ of the times is Δ³ of the
         intervals), kept incrementally: O(1) per edge."""
         gaps = self._d4_gaps
-        gaps.append((new.b - new.a) % TIMER_MODULUS)  # a forward step: the interval in ticks
+        gaps.append(dt_ticks % TIMER_MODULUS)  # a forward step: the interval in ticks
         s = self._stride
         if len(gaps) < 4 * s:
             return F.NONE
@@ -311,25 +343,28 @@ class EncoderMonitor:
         elif len(window) < self._jitter_n:
             return F.NONE
         # mean of (Δ⁴t)² beyond (factor·√70 σ_t)²: timing noise no healthy encoder has
-        return F.EDGE_JITTER if self._d4_sum > self._jitter_limit_sum else F.NONE
+        return _EDGE_JITTER if self._d4_sum > self._jitter_limit_sum else 0
 
     def _jitter(self, dyn: WheelBounds) -> int:
-        if len(self.unit) < 4:
-            return F.NONE
-        t0, t1, t2, t3 = self.unit
-        cfg, tick = self.cfg, self.tick_s
+        unit = self.unit
+        if len(unit) < 4:
+            return 0
+        t0, t1, t2, t3 = unit
+        tick = self.tick_s
         d3 = (signed_diff(t3, t2, TIMER_BITS) - 2 * signed_diff(t2, t1, TIMER_BITS)
               + signed_diff(t1, t0, TIMER_BITS)) * tick  # fmt: skip
         span = signed_diff(t3, t0, TIMER_BITS) * tick
-        accel = max(dyn.decel_max(span), dyn.accel_max)
+        decel = dyn.decel_recent if span <= dyn.recent_span_s else dyn.decel_any  # decel_max
+        accel = dyn.accel_max
+        accel = accel if accel > decel else decel  # max(decel, accel_max), written out
         w = self._three_spacings_lo / (span + tick) - accel * span
         if w < _OMEGA_MIN_RADPS:
-            return F.NONE
-        jerk = dyn.jerk_max(accel, cfg.radius_m * w)
+            return 0
+        jerk = dyn.jerk_max(accel, self._radius * w)
         # T''' of the inverse trajectory t = T(θ): (3α² − ω α̇)/ω⁵
-        physics = (3 * accel**2 / w**5 + jerk / w**4) * self.dtheta**3
-        errors = 8 * (cfg.edge_angle_error_max_rad + self._jitter_smooth) / w + 4 * tick
-        return F.EDGE_JITTER if abs(d3) > 1.2 * (physics + errors) else F.NONE
+        physics = (3 * accel**2 / w**5 + jerk / w**4) * self._dtheta3
+        errors = self._jitter_err8 / w + self._ticks4_s  # 8 (e_edge + e_smooth)/ω + 4 ticks
+        return _EDGE_JITTER if abs(d3) > 1.2 * (physics + errors) else 0
 
     # -- per step --------------------------------------------------------------------------
 
@@ -400,3 +435,7 @@ class EncoderMonitor:
         if not self._summaries_valid:
             self._summarise()
         return self._rev_summary
+
+
+#: builds an :class:`Interval` from a tuple without NamedTuple.__new__'s Python-level call
+_new_interval = tuple.__new__

@@ -51,6 +51,7 @@ class SampleTiming:
         self.period_s = period_s
         self.stale_after_s = stale_after_s
         self.delay_limit_s = delay_limit_s
+        self._future_s = -period_s  # older than this (i.e. younger than −1 period): future
         self.reset()
 
     def reset(self) -> None:
@@ -59,12 +60,17 @@ class SampleTiming:
     def age_flags(self, t_s: float, now: int, sample_ticks: int) -> int:
         """A sample arrived for the period ending at ``t_s`` (timer reading ``now``)."""
         age_s = signed_diff(now, sample_ticks % TIMER_MODULUS, TIMER_BITS) * self.tick_s
-        if age_s < -self.period_s:
-            return F.CLOCK_JUMP  # stamped in the future
-        self.last_sample_s = t_s - max(age_s, 0.0)
-        return F.LINK_DELAY if age_s > self.delay_limit_s else F.NONE
+        if age_s < self._future_s:
+            return _CLOCK_JUMP  # stamped in the future
+        # t − max(age, 0), the builtin written out (≈ 0.2 µs a call)
+        self.last_sample_s = t_s - (0.0 if age_s < 0.0 else age_s)
+        return _LINK_DELAY if age_s > self.delay_limit_s else 0
 
     def stale(self, t_s: float, start_s: float) -> int:
         """No sample arrived: stale once the last one (or the start) is too long ago."""
-        since = max(self.last_sample_s, start_s)
-        return F.STALE_INPUT if t_s - since > self.stale_after_s else F.NONE
+        last_s = self.last_sample_s
+        since = start_s if start_s > last_s else last_s  # max(last, start)
+        return _STALE_INPUT if t_s - since > self.stale_after_s else 0
+
+
+_CLOCK_JUMP, _LINK_DELAY, _STALE_INPUT = F.CLOCK_JUMP, F.LINK_DELAY, F.STALE_INPUT

@@ -65,8 +65,10 @@ class SampleMonitor:
         self.window = window
         self.stuck_n = stuck_samples(sigma / lsb)
         self._noise = 4 * math.sqrt(2.0) * sigma + 2 * lsb  # rate check: two noisy samples
+        self._rate_k = 1.2 * rate_max  # the rate bound, +20 %
         self._rate_dt_max = 5 * period_s
         self._gap_max = 1.5 * period_s
+        self._noisy_min = window // 2 + 1  # values the median needs before it is judged
         self.reset()
 
     def reset(self) -> None:
@@ -76,43 +78,49 @@ class SampleMonitor:
         self.repeats = 0
 
     def _clear_noise(self) -> None:
-        self._r: list[float] = []  # the last (up to) three residuals, one period apart
+        self._r_held = 0  # residuals held (up to two): r_{k-2}, r_{k-1}, one period apart
+        self._r2 = self._r1 = 0.0
         self._t_res = -math.inf  # time of the last residual
         self._noisy: deque[bool] = deque(maxlen=self.window)  # |Δ²r|/(0.6745√6) > noise_max
         self._noisy_count = 0
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""
-        if not (math.isfinite(value) and math.isfinite(residual)):
+        if not (_isfinite(value) and _isfinite(residual)):
             self.reset()
             return True
         bad = not (self.lo <= value <= self.hi)
-        if self._t_prev is not None:
-            dt = t_s - self._t_prev
+        t_prev = self._t_prev
+        if t_prev is not None:
+            v_prev = self._v_prev
+            dt = t_s - t_prev
             if 0 < dt <= self._rate_dt_max:
-                bad |= abs(value - self._v_prev) > 1.2 * self.rate_max * dt + self._noise
-            self.repeats = self.repeats + 1 if value == self._v_prev else 0
+                bad |= abs(value - v_prev) > self._rate_k * dt + self._noise
+            self.repeats = self.repeats + 1 if value == v_prev else 0
         self._t_prev, self._v_prev = t_s, value
-        r = self._r
-        if r and not (0 < t_s - self._t_res <= self._gap_max):
+        held = self._r_held
+        if held and not (0 < t_s - self._t_res <= self._gap_max):
             self._clear_noise()
-            r = self._r
+            held = 0
         self._t_res = t_s
-        r.append(residual)
-        if len(r) == 3:
-            r0, r1, r2 = r
-            del r[0]
-            noisy = abs(r2 - 2 * r1 + r0) / _MEDIAN_ABS_D2 > self.noise_max
+        if held < 2:
+            self._r_held = held + 1
+        else:
+            noisy = abs(residual - 2 * self._r1 + self._r2) / _MEDIAN_ABS_D2 > self.noise_max
             window = self._noisy
             if len(window) == self.window and window[0]:
                 self._noisy_count -= 1
             window.append(noisy)
             self._noisy_count += noisy
             n = len(window)
-            if n > self.window // 2:
+            if n >= self._noisy_min:
                 # median(window)/K > limit ⇔ sorted(window)[n // 2] is beyond it ⇔ at least
                 # n − n // 2 values are (the predicate is monotonic in the value)
                 bad |= self._noisy_count >= n - n // 2
+        self._r2, self._r1 = self._r1, residual
         if self.stuck_n is not None and self.edge_lo < value < self.edge_hi:
             bad |= self.repeats + 1 >= self.stuck_n
         return bad
+
+
+_isfinite = math.isfinite

@@ -38,12 +38,13 @@ class SlidingMax:
         while val and val[-1] <= value:  # dominated: never the max again
             val.pop()
             seq.pop()
-        seq.append(self._pushed)
+        k = self._pushed  # this value's push number
+        seq.append(k)
         val.append(value)
-        self._pushed += 1
+        self._pushed = k + 1
         if self.size < self.n:
             self.size += 1
-        elif seq[0] <= self._pushed - 1 - self.n:  # the front left the window
+        elif seq[0] <= k - self.n:  # the front left the window
             seq.popleft()
             val.popleft()
 
@@ -72,18 +73,19 @@ class TimedHistory:
     def push(self, t: float, v: float) -> None:
         self.times.append(t)
         self.values.append(v)
-        pv = self._peak_v
-        while pv and pv[-1] <= v:
+        ps, pt, pv = self._peak_seq, self._peak_t, self._peak_v
+        while pv and pv[-1] <= v:  # dominated: never a suffix maximum again
             pv.pop()
-            self._peak_t.pop()
-            self._peak_seq.pop()
-        self._peak_seq.append(self._pushed)
-        self._peak_t.append(t)
+            pt.pop()
+            ps.pop()
+        k = self._pushed  # this sample's push number
+        ps.append(k)
+        pt.append(t)
         pv.append(v)
-        self._pushed += 1
-        if self._peak_seq[0] <= self._pushed - 1 - self.n:
-            self._peak_seq.popleft()
-            self._peak_t.popleft()
+        self._pushed = k + 1
+        if ps[0] <= k - self.n:  # the front left the window
+            ps.popleft()
+            pt.popleft()
             pv.popleft()
 
     def max_since(self, start: float) -> float:
