@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from hil_bench.clock import TickUnwrapper
@@ -119,23 +119,20 @@ class Ecu:
         ``truth`` is read only in the ``signals: true`` research mode (and by ``slip_truth``).
 
         Per-period cost (issue 10.3, ``hil-bench bench ecu``): the glue is plain floats in
-        local names; the two small tuples (``ControlInput``, ``BrakeCommand``) are built
-        positionally, ``EcuEstimates`` by keyword (its field list grows).
+        local names; ``ControlInput`` is built as a plain tuple, ``BrakeCommand`` and
+        ``EcuEstimates`` positionally (a keyword call of EcuEstimates costs 2 µs more; its
+        field order is checked at import, :data:`_ESTIMATE_FIELDS`).
         """
         s = self.setup
         dt = s.control_period_s
         radius = s.radius_m
         t_s = self._clock(period_end.t_ticks) * s.timer_tick_s
 
-        diagnosis = self.diagnostics.step(
-            t_s,
-            edges,
-            pressure,
-            drum_speed,
-            pressure_cmd_bar=self._last_cmd_bar,
-            link_events=self.link_events,
-            plant_watchdog=period_end.watchdog,
-        )
+        diagnostics = self.diagnostics
+        diagnosis = diagnostics.step(
+            t_s, edges, pressure, drum_speed,
+            self._last_cmd_bar, self.link_events, period_end.watchdog,
+        )  # fmt: skip
         degraded = diagnosis.degraded
         v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
         drum = self.drum_speed.step(v_mps)
@@ -144,13 +141,14 @@ class Ecu:
         if diagnosis.active_bits & _PRESSURE_SUSPECT:
             # a flagged sensor never feeds the loop (issue 14): the brake model's pressure
             # stands in for it in the wheel-speed input, the controller and the fallback
-            p_bar = self.diagnostics.model_pressure_bar
+            p_bar = diagnostics.model_pressure_bar
         if p_bar is not None:
             self._pressure_bar = p_bar
         # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
         wheel_speed = self.wheel_speed
         wheel_speed.set_inputs(self._pressure_bar * 1e5, vx, vx_dot)
-        wheel_speed.push_edges(edges)
+        if edges:
+            wheel_speed.push_edges(edges)
         wheel = wheel_speed.estimate(t_s)
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
 
@@ -178,33 +176,39 @@ class Ecu:
 
         if s.use_true_signals and truth is not None:
             braking = t_s >= s.braking_start_s and truth.vx_mps >= s.stop_speed_mps
-            inp = ControlInput(
-                t_s,
-                truth.omega_radps,
-                truth.alpha_radps2,
-                radius * truth.alpha_radps2 - truth.ax_mps2,  # z1
-                truth.vx_mps,
-                truth.ax_mps2,
-                truth.pressure_bar,
-                truth.xbs,
-                truth.slip,
-                braking,
-                truth.slip,  # slip_est
+            inp = _control_input(
+                ControlInput,
+                (
+                    t_s,
+                    truth.omega_radps,
+                    truth.alpha_radps2,
+                    radius * truth.alpha_radps2 - truth.ax_mps2,  # z1
+                    truth.vx_mps,
+                    truth.ax_mps2,
+                    truth.pressure_bar,
+                    truth.xbs,
+                    truth.slip,
+                    braking,
+                    truth.slip,  # slip_est
+                ),
             )
         else:
             braking = t_s >= s.braking_start_s and vx >= s.stop_speed_mps
-            inp = ControlInput(
-                t_s,
-                wheel.omega_radps,
-                wheel.alpha_radps2,
-                z1,
-                vx,
-                vx_dot,
-                self._pressure_bar,
-                sa.xbs_hat,
-                truth.slip if truth is not None else None,
-                braking,
-                slip,  # slip_est
+            inp = _control_input(
+                ControlInput,
+                (
+                    t_s,
+                    wheel.omega_radps,
+                    wheel.alpha_radps2,
+                    z1,
+                    vx,
+                    vx_dot,
+                    self._pressure_bar,
+                    sa.xbs_hat,
+                    truth.slip if truth is not None else None,
+                    braking,
+                    slip,  # slip_est
+                ),
             )
         # in the fallback a controller that can be parked is not stepped on the untrusted
         # signals (they would overwrite its last good release pressure): it is parked at the
@@ -222,31 +226,42 @@ class Ecu:
         self._last_cmd_bar = cmd_bar
         step = period_end.step
         command = BrakeCommand(step, cmd_bar)
-        estimates = EcuEstimates(
-            step=step,
-            t_s=t_s,
-            omega_raw_radps=wheel.omega_raw_radps,
-            alpha_raw_radps2=wheel.alpha_raw_radps2,
-            omega_radps=wheel.omega_radps,
-            alpha_radps2=wheel.alpha_radps2,
-            z1_mps2=z1,
-            xbs_switched_adaptive=sa.xbs_hat,
-            xbs_augmented_state=aug.xbs_hat,
-            theta_c=sa.theta_c,
-            theta_d=sa.theta_d,
-            pressure_cmd_bar=cmd_bar,
-            abs_phase=phase,
-            # the edge sequencer's ratio test also sees missed edges below the diagnostics'
-            # worst-case bounds (low speed, high pressure): its verdict counts as EDGE_GAP
-            fault_flags=diagnosis.flag_bits | (_EDGE_GAP if wheel.edge_fault else 0),
-            pe_eig_min=pe_eig_min,
-            pe_eig_max=pe_eig_max,
-            xbs_switched_adaptive_valid=sa.valid,
-            xbs_augmented_state_valid=aug.valid,
+        estimates = EcuEstimates(  # positional, in the order of _ESTIMATE_FIELDS
+            step,
+            t_s,
+            wheel.omega_raw_radps,
+            wheel.alpha_raw_radps2,
+            wheel.omega_radps,
+            wheel.alpha_radps2,
+            z1,  # z1_mps2
+            sa.xbs_hat,  # xbs_switched_adaptive
+            aug.xbs_hat,  # xbs_augmented_state
+            sa.theta_c,
+            sa.theta_d,
+            cmd_bar,  # pressure_cmd_bar
+            phase,  # abs_phase
+            # fault_flags: the edge sequencer's ratio test also sees missed edges below the
+            # diagnostics' worst-case bounds (low speed, high pressure): it counts as EDGE_GAP
+            diagnosis.flag_bits | (_EDGE_GAP if wheel.edge_fault else 0),
+            pe_eig_min,
+            pe_eig_max,
+            sa.valid,  # xbs_switched_adaptive_valid
+            aug.valid,  # xbs_augmented_state_valid
         )
         return command, estimates
 
 
+#: EcuEstimates' leading fields, in the order :meth:`Ecu.step` passes them
+_ESTIMATE_FIELDS = (
+    "step", "t_s", "omega_raw_radps", "alpha_raw_radps2", "omega_radps", "alpha_radps2",
+    "z1_mps2", "xbs_switched_adaptive", "xbs_augmented_state", "theta_c", "theta_d",
+    "pressure_cmd_bar", "abs_phase", "fault_flags", "pe_eig_min", "pe_eig_max",
+    "xbs_switched_adaptive_valid", "xbs_augmented_state_valid",
+)  # fmt: skip
+if tuple(f.name for f in fields(EcuEstimates))[: len(_ESTIMATE_FIELDS)] != _ESTIMATE_FIELDS:
+    raise ImportError("EcuEstimates' fields moved: update Ecu.step and _ESTIMATE_FIELDS")
+#: builds a ControlInput from a tuple without NamedTuple.__new__'s Python-level call
+_control_input = tuple.__new__
 _EDGE_GAP = FLAG_BITS.EDGE_GAP
 _PRESSURE_SUSPECT = FLAG_BITS.PRESSURE_IMPLAUSIBLE | FLAG_BITS.PRESSURE_DROPOUT
 #: Ψ of a period in which the observers did not run (held): no excitation.
@@ -292,7 +307,8 @@ class SafePressure:
             elif prev is not None and requested_bar >= prev:
                 self._releasing = False
             self._prev_bar = requested_bar
-            self._max_bar = max(self._max_bar, measured_bar)
+            if measured_bar > self._max_bar:  # max(highest, measured), the builtin written out
+                self._max_bar = measured_bar
             return requested_bar
         reference = self._peak_bar if self._peak_bar is not None else self._max_bar
         return self.FRACTION * reference

@@ -96,7 +96,8 @@ class ExcitationMonitor:
         m11, m12, m22 = self._m11, self._m12, self._m22
         mean = (m11 + m22) / 2
         radius = math.hypot((m11 - m22) / 2, m12)
-        return (max(mean - radius, 0.0), mean + radius)
+        low = mean - radius
+        return (0.0 if low < 0.0 else low, mean + radius)  # max(low, 0) without the call
 
     @property
     def full(self) -> bool:

@@ -592,7 +592,7 @@ class ModelAidedFilter:
         if tau >= self._period_s:
             return self._u_next, 0.0
         slope = (self._u_next - self._u_prev) / self._period_s
-        return self._u_prev + slope * max(tau, 0.0), slope
+        return self._u_prev + slope * (0.0 if tau < 0.0 else tau), slope  # max(τ, 0)
 
     def start(self, t_s: float, index: int, omega_radps: float, alpha_radps2: float) -> None:
         """(Re)start at the edge of unwrapped ``index`` at ``t_s`` with a fit's ω, α there."""

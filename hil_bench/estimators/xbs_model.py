@@ -272,4 +272,5 @@ class EdgePeriod:
         if self._last_ticks is None:
             return math.inf
         since_s = ((now_ticks - self._last_ticks) & self._mask) * self.timer_tick_s
-        return max(self._interval_s, since_s)
+        interval_s = self._interval_s
+        return since_s if since_s > interval_s else interval_s  # max(): ≈ 0.2 µs a call

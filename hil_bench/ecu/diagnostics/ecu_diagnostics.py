@@ -110,7 +110,6 @@ class EcuDiagnostics:
         edges: tuple[EncoderEdge, ...],
         pressure: PressureSample | None,
         drum_speed: DrumSpeedSample | None,
-        *,
         pressure_cmd_bar: float | None = None,
         link_events: Mapping[str, int] | None = None,
         plant_watchdog: bool = False,

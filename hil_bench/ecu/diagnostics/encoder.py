@@ -164,6 +164,7 @@ class EncoderMonitor:
         self.anomaly = False  # an anomaly since the last step (read and cleared by the caller)
         self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
         self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
+        self._w_bound = math.inf  # dropout: an upper bound of the slowest speed at the last edge
         self._dropped = False  # ENCODER_DROPOUT raised since the last edge
         self._forget_jitter()
 
@@ -383,9 +384,18 @@ class EncoderMonitor:
             return True
         if self._refs is None:  # how long before the last edge each reference began
             tick = self.tick_s
-            self._refs = [
+            refs = self._refs = [
                 (signed_diff(last_t, r.a, TIMER_BITS) * tick, r.lo) for r in self.accepted
             ]
+            # w0 below is at most the lo of any reference that began before the last edge
+            # (it subtracts d·before ≥ 0), so θ ≤ w0·elapsed ≤ this · elapsed
+            w_bound = math.inf
+            for before, lo in refs:
+                if before >= 0.0 and lo < w_bound:
+                    w_bound = lo
+            self._w_bound = w_bound
+        if self._w_bound * elapsed <= self._dropout_need:
+            return False  # the wheel cannot have turned enough yet: θ below needs no more
         w0, decel = math.inf, 0.0  # the slowest the wheel can be at the last edge
         recent_span, recent, decel_any = dyn.recent_span_s, dyn.decel_recent, dyn.decel_any
         for before, lo in self._refs:
