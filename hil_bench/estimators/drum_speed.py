@@ -112,5 +112,11 @@ class DrumSpeedFilter:
                 self._s1 += (1.0 + c) * v0 + c * speed_mps - self._s0
                 self._s0 += speed_mps - v0
         slope = self._s1 / self._slope_den
-        self._last = DrumSpeed(self._s0 / self._n + slope * self._level_lead, slope, True)
+        # a DrumSpeed built from a tuple: without NamedTuple.__new__'s Python-level call
+        self._last = _new_speed(
+            DrumSpeed, (self._s0 / self._n + slope * self._level_lead, slope, True)
+        )
         return self._last
+
+
+_new_speed = tuple.__new__

@@ -222,8 +222,12 @@ class TimeStampingFit:
             top = theta_k + self._pitch_rad
             angle = top if top < angle else angle
         if omega <= 0.0:
-            return TimeStampingResult(FitMode.FIT, angle, 0.0, 0.0, gap_s)
-        return TimeStampingResult(FitMode.FIT, angle, omega, alpha, gap_s)
+            return _new_result(TimeStampingResult, (FitMode.FIT, angle, 0.0, 0.0, gap_s))
+        return _new_result(TimeStampingResult, (FitMode.FIT, angle, omega, alpha, gap_s))
+
+
+#: builds a result from a tuple without NamedTuple.__new__'s Python-level call (per period)
+_new_result = tuple.__new__
 
 
 # -- kernel --------------------------------------------------------------------------------

@@ -175,6 +175,10 @@ class WheelSpeed(NamedTuple):
     valid: bool  #: a full-window fit (or a detected standstill); False while filling or overdue
 
 
+#: builds a WheelSpeed from a tuple without NamedTuple.__new__'s Python-level call (per period)
+_new_speed = tuple.__new__
+
+
 def compensated_harmonics(params: WheelSpeedParams) -> list[int]:
     """Fourier orders of the compensation: 1..M, and with both edges also N_e/2 = teeth.
 
@@ -430,7 +434,9 @@ class WheelSpeedEstimator:
                 omega, alpha = corrected.omega_radps, corrected.alpha_radps2
         if omega_raw == 0.0:  # the fit says the wheel stopped: so does every method
             omega = alpha = 0.0
-        return WheelSpeed(omega_raw, alpha_raw, omega, alpha, raw.angle_rad, moving, fault, valid)
+        return _new_speed(
+            WheelSpeed, (omega_raw, alpha_raw, omega, alpha, raw.angle_rad, moving, fault, valid)
+        )
 
     def _model_aided(
         self,
