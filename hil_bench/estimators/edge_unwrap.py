@@ -40,7 +40,7 @@ against the previous period).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil_bench.clock import EDGE_COUNT_MODULUS, TIMER_MODULUS, signed_diff
 from hil_bench.messages import EDGE_COUNT_BITS, TIMER_BITS, EncoderEdge
@@ -70,23 +70,35 @@ def classify_step(dt_ticks: int, dc: int) -> int:
     return FORWARD
 
 
-@dataclass(frozen=True, slots=True)
-class AcceptedEdge:
-    """An edge the sequencer accepts: unwrapped capture ticks and unwrapped edge index."""
+class AcceptedEdge(NamedTuple):
+    """An edge the sequencer accepts: unwrapped capture ticks and unwrapped edge index.
+
+    (A named tuple, built per edge from a plain tuple: a frozen dataclass costs 1 µs more.)"""
 
     ticks: int
     index: int
 
 
-@dataclass(slots=True)
 class EdgeCheck:
-    """What the sequencer concluded from one raw edge."""
+    """What the sequencer concluded from one raw edge.
 
-    accepted: list[AcceptedEdge]  #: edges to use, in order (0, 1 or 2 with a resolved pending)
-    fault: bool = False  #: a missed, lost, spurious or inconsistent edge was detected
-    relocked: bool = False  #: the index was corrected away from the counter (missed/extra edge)
-    lock_lost: bool = False  #: the index may be off: anything angle-locked must reset
-    restart: bool = False  #: the first accepted edge starts a new contiguous sequence
+    Per edge, so built cheaply: only ``accepted`` is set on construction, the verdicts are
+    class-level ``False`` until the sequencer raises one on the instance."""
+
+    fault = False  #: a missed, lost, spurious or inconsistent edge was detected
+    relocked = False  #: the index was corrected away from the counter (missed/extra edge)
+    lock_lost = False  #: the index may be off: anything angle-locked must reset
+    restart = False  #: the first accepted edge starts a new contiguous sequence
+
+    def __init__(self) -> None:
+        #: edges to use, in order (0, 1 or 2 with a resolved pending)
+        self.accepted: list[AcceptedEdge] = []
+
+    def __repr__(self) -> str:
+        return (
+            f"EdgeCheck(accepted={self.accepted!r}, fault={self.fault}, relocked="
+            f"{self.relocked}, lock_lost={self.lock_lost}, restart={self.restart})"
+        )
 
 
 class EdgeSequencer:
@@ -131,10 +143,12 @@ class EdgeSequencer:
         return t_e if 0.0 < t_e <= self._check_max_ticks else None
 
     def _accept(self, check: EdgeCheck, ticks: int, steps: int) -> None:
-        self._index += steps
-        check.accepted.append(AcceptedEdge(ticks, self._index))
-        self._history.append((ticks, self._index))
-        del self._history[:-3]
+        index = self._index = self._index + steps
+        check.accepted.append(_new_edge(AcceptedEdge, (ticks, index)))
+        history = self._history
+        history.append((ticks, index))
+        if len(history) > 3:
+            del history[0]
 
     def _restart(self, check: EdgeCheck, ticks: int, steps: int) -> None:
         check.restart = True
@@ -143,15 +157,16 @@ class EdgeSequencer:
 
     def push(self, edge: EncoderEdge) -> EdgeCheck:
         """Process one raw edge (edges must be pushed in capture order)."""
-        check = EdgeCheck(accepted=[])
+        check = EdgeCheck()
         raw_t = edge.t_ticks % TIMER_MODULUS
         count = edge.count % EDGE_COUNT_MODULUS
-        if self._last_raw_ticks is None:
+        last_raw_t = self._last_raw_ticks
+        if last_raw_t is None:
             self._last_raw_ticks, self._ticks, self._last_count = raw_t, raw_t, count
             self._index = count  # tooth index = raw count until the counter first wraps
             self._restart(check, raw_t, 0)
             return check
-        step_t = signed_diff(raw_t, self._last_raw_ticks, TIMER_BITS)
+        step_t = signed_diff(raw_t, last_raw_t, TIMER_BITS)
         d = signed_diff(count, self._last_count, EDGE_COUNT_BITS)
         if classify_step(step_t, d) != FORWARD:
             # Timer not advancing, or the counter stands still / runs backwards: drop it.
@@ -160,9 +175,8 @@ class EdgeSequencer:
                 self._last_count = count  # follow the counter; timing re-locks the index
             return check
         self._last_raw_ticks = raw_t
-        self._ticks += step_t
+        ticks = self._ticks = self._ticks + step_t
         self._last_count = count
-        ticks = self._ticks
         if d != 1:
             check.fault = True
 
@@ -170,13 +184,14 @@ class EdgeSequencer:
         if self._pending is not None:
             self._resolve_pending(check, ticks, d, t_e)
             return check
-        if ticks - self._history[-1][0] > self._max_gap_ticks:
+        since_ticks = ticks - self._history[-1][0]
+        if since_ticks > self._max_gap_ticks:
             self._restart(check, ticks, d)  # after a long gap nothing is left to check against
             return check
         if t_e is None:
             self._accept(check, ticks, d)  # too slow (or too early) to check: trust the counter
             return check
-        ratio = (ticks - self._history[-1][0]) / t_e
+        ratio = since_ticks / t_e
         q = round(ratio)
         if q > _MAX_CHECKED_PITCHES:
             self._restart(check, ticks, d)  # a long gap: the speed may have changed, trust d
@@ -207,3 +222,7 @@ class EdgeSequencer:
         check.fault = check.lock_lost = True
         self._restart(check, pending_ticks, pending_d)
         self._accept(check, ticks, d)
+
+
+#: builds an :class:`AcceptedEdge` from a tuple without NamedTuple.__new__'s Python-level call
+_new_edge = tuple.__new__
