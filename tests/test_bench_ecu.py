@@ -10,6 +10,7 @@ import dataclasses
 import pytest
 
 from hil_bench.bench import ecu as bench
+from hil_bench.messages import EncoderEdge, PeriodEnd
 from hil_bench.runner.run import run_scenario
 from hil_bench.scenario.load import load_scenario
 
@@ -65,3 +66,22 @@ def test_best_p50_is_the_median_of_each_periods_fastest_repeat():
     with pytest.raises(ValueError):  # repeats of different lengths are a bug, not a figure
         bench._stats_us([[1, 2], [3]])
     assert "best p50" in bench.format_result(bench.run_ecu_bench(1, bench.SCENARIO, SHORT))
+
+
+def test_split_by_edges_pools_each_kind_of_period_alone():
+    """Three periods, the middle one with an edge; two repeats (ns): the periods without
+    edges pool 4 samples (p50 of 1 3 5 7 µs is the element n // 2 = 5), their best p50 is
+    over the per-period minima (1, 3); the period with an edge has its own figures."""
+    edge = (EncoderEdge(100, 1),)
+    periods = tuple(
+        bench.RecordedPeriod(e, None, None, PeriodEnd(k, 1000 * k), None, 0.0)
+        for k, e in enumerate(((), edge, ()))
+    )
+    rec = bench.Recording(None, periods, (), 0)
+    split = bench._split_by_edges(rec, [[1000, 9000, 7000], [5000, 8000, 3000]])
+    assert split["periods_with_edges"] == 1
+    assert split["without_edges"]["p50"] == 5.0
+    assert split["without_edges"]["p50_best"] == 3.0  # minima 1, 3: element n // 2
+    assert split["with_edges"]["p50"] == 9.0 and split["with_edges"]["p50_best"] == 8.0
+    no_edges = bench.Recording(None, (periods[0],), (), 0)
+    assert bench._split_by_edges(no_edges, [[1000]])["with_edges"] is None

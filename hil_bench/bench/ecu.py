@@ -19,6 +19,12 @@ when nothing preempts it, the figure to compare on a shared machine (other load 
 sample it hits, and the best of a few repeats removes most of that). ``hil-bench bench ecu``
 prints the result; the per-period budget it checks against is issue 10's (``Ecu.step``
 ≤ 40 µs p50, the plant's step ≤ 30 µs).
+
+``Ecu.step`` is also split by whether a period brought encoder edges (``total_by_edges``): an
+edge costs the wheel-speed chain and the encoder checks far more than a period without one,
+and in the default stop fewer than half the periods have an edge, so the p50 of all periods
+is set by the periods *without* edges — the split says which work a change of the p50 must
+come from.
 """
 
 from __future__ import annotations
@@ -209,6 +215,16 @@ def _stats_us(repeats: list[list[int]]) -> dict[str, float]:
     }
 
 
+def _split_by_edges(rec: Recording, repeats: list[list[int]]) -> dict[str, Any]:
+    """``Ecu.step``'s statistics over the periods with encoder edges and over those without."""
+    has_edges = [bool(p.edges) for p in rec.periods]
+    split: dict[str, Any] = {"periods_with_edges": sum(has_edges)}
+    for key, want in (("with_edges", True), ("without_edges", False)):
+        picked = [[v for v, e in zip(r, has_edges, strict=True) if e is want] for r in repeats]
+        split[key] = _stats_us(picked) if picked[0] else None
+    return split
+
+
 def run_ecu_bench(
     repeats: int = 5, scenario_path: Path = SCENARIO, overrides: list[str] | None = None
 ) -> dict[str, Any]:
@@ -251,6 +267,7 @@ def run_ecu_bench(
             "total_timed": _stats_us(timed_totals),
             "plant_step": _stats_us([list(rec.plant_step_ns)]),
         },
+        "total_by_edges": _split_by_edges(rec, clean),
         "total_cpu_us_mean": cpu_ns / (repeats * len(rec.periods)) / 1e3,
         "plant_cpu_us_mean": rec.plant_cpu_ns / len(rec.periods) / 1e3,
         "budget_us_p50": dict(BUDGET_US),
@@ -270,6 +287,16 @@ def format_result(result: dict[str, Any]) -> str:
         lines.append(
             f"{name:<20}{s['p50']:>9.2f}{s['p99']:>9.2f}{s['mean']:>9.2f}{s['p50_best']:>10.2f}"
         )
+    split = result["total_by_edges"]
+    for key, label in (("with_edges", "with edges"), ("without_edges", "without edges")):
+        if split[key] is not None:
+            t = split[key]
+            n = split["periods_with_edges"]
+            n = n if key == "with_edges" else result["periods"] - n
+            lines.append(
+                f"Ecu.step, {n} periods {label}: p50 {t['p50']:.2f}, best p50 "
+                f"{t['p50_best']:.2f}, mean {t['mean']:.2f} us"
+            )
     lines.append(
         f"thread CPU time, mean per period: Ecu.step {result['total_cpu_us_mean']:.2f} us, "
         f"plant step {result['plant_cpu_us_mean']:.2f} us (not inflated by preemption)"

@@ -99,8 +99,11 @@ class DegradationPolicy:
 
     def held(self, t_s: float) -> int:
         """The flags raised within ``hold_s`` before ``t_s``."""
+        raised = self._raised
+        if not raised:
+            return 0  # nothing raised recently: the common case
         held = 0
-        for bit, t_raised in self._raised.items():
+        for bit, t_raised in raised.items():
             if t_s - t_raised < self._hold:
                 held |= bit
         return held
