@@ -20,7 +20,9 @@ One module per concern:
 - :mod:`.degradation` — hold times, and the freeze / reset / fallback they imply;
 - :mod:`.ecu_diagnostics` — :class:`EcuDiagnostics`, one step per control period over all;
 - :mod:`.config` — :class:`DiagnosticsConfig`, all they know of the rig (a parameter object);
-- :mod:`.windows` — the incremental sliding windows behind them.
+- :mod:`.windows` — the incremental sliding windows behind them;
+- :mod:`.channels` — one period's pressure and drum-speed samples through their checks in
+  one compiled call (the per-sample checks keep their state in float arrays, :mod:`.state`).
 
 References: slides Part I (wheel dynamics), Part II (encoder imperfections); Merry et al.,
 Mechatronics 20(1), 2010 (time stamps); Gustafsson, IEEE I&M Magazine 13(2), 2010 (wheel-

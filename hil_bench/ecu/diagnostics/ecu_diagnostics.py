@@ -1,8 +1,9 @@
 """The ECU's diagnostics, one step per control period: every concern's checks, then degradation.
 
 Order within a step: time (a restart resets everything), the link's counters, the pressure
-sample (against the brake model), the drum-speed sample, the motion bounds from the pressure
-the brake can have had, the encoder's edges, the drum against the wheel, and the degradation.
+sample (against the brake model) and the drum-speed sample (one kernel call for both,
+:mod:`.channels`), the motion bounds from the pressure the brake can have had, the encoder's
+edges, the drum against the wheel, and the degradation.
 """
 
 from __future__ import annotations
@@ -11,12 +12,14 @@ import math
 from collections.abc import Mapping
 
 from hil_bench.clock import TIMER_MODULUS
+from hil_bench.ecu.diagnostics import channels as ch
 from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
 from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
 from hil_bench.ecu.diagnostics.link import SampleTiming, link_flags
 from hil_bench.ecu.diagnostics.sensors import SampleMonitor
+from hil_bench.ecu.diagnostics.state import pack
 from hil_bench.ecu.diagnostics.wheel_drum import WheelDrumCheck
 from hil_bench.ecu.diagnostics.windows import SlidingMax
 from hil_bench.faults.flags import FLAG_BITS as F
@@ -35,10 +38,12 @@ _PRESSURE_BAD = F.PRESSURE_IMPLAUSIBLE | F.PRESSURE_DROPOUT
 _CLOCK_JUMP, _STALE_INPUT, _ENCODER, _ENCODER_DROPOUT = (
     F.CLOCK_JUMP, F.STALE_INPUT, F.ENCODER, F.ENCODER_DROPOUT
 )  # fmt: skip
-_PRESSURE_IMPLAUSIBLE, _PRESSURE_DROPOUT = F.PRESSURE_IMPLAUSIBLE, F.PRESSURE_DROPOUT
-_DRUM_SPEED_IMPLAUSIBLE, _DRUM_SPEED_DROPOUT = F.DRUM_SPEED_IMPLAUSIBLE, F.DRUM_SPEED_DROPOUT
+_PRESSURE_IMPLAUSIBLE, _DRUM_SPEED_IMPLAUSIBLE = F.PRESSURE_IMPLAUSIBLE, F.DRUM_SPEED_IMPLAUSIBLE
 _isfinite = math.isfinite
 _INF = math.inf
+_NAN = math.nan
+_PRESSURE_OK = ch.PRESSURE_ARRIVED | ch.PRESSURE_VALID
+_DRUM_OK = ch.DRUM_ARRIVED | ch.DRUM_VALID
 
 
 class EcuDiagnostics:
@@ -84,6 +89,12 @@ class EcuDiagnostics:
             timer_tick_s, control_period_s, cfg.stale_after_s, delay_limit_s
         )
         self.wheel_drum = WheelDrumCheck(cfg, timer_tick_s, control_period_s)
+        # the per-sample checks' state in one pair of arrays: one kernel call steps them all
+        # (:mod:`.channels`), in the order of its check indices
+        self._samples_s, self._samples_c = pack(
+            (self.brake, self.pressure_trend, self.pressure_timing, self.pressure,
+             self.drum_timing, self.drum)
+        )  # fmt: skip
         self.policy = DegradationPolicy(cfg)
         self._p_recent = SlidingMax(PRESSURE_HISTORY_STEPS)  # max(measured, model) per period
         self._pressure_margin = (
@@ -142,9 +153,10 @@ class EcuDiagnostics:
         now = round(t_s / tick_s) % TIMER_MODULUS
         if link_events or plant_watchdog:
             flags |= link_flags(link_events, plant_watchdog)
-        p_bar, pf = self._pressure(t_s, now, pressure, pressure_cmd_bar, plant_watchdog)
-        v, df = self._drum_sample(t_s, now, drum_speed)
-        flags |= pf | df
+        p_bar, v, sample_flags = self._samples(
+            t_s, now, pressure, drum_speed, pressure_cmd_bar, plant_watchdog
+        )
+        flags |= sample_flags
         p_ok = p_bar is not None and not ((held | flags) & _PRESSURE_IMPLAUSIBLE)
         p_hi = self._p_recent.max if p_ok else _INF
         self._bounds(p_hi, v, held | flags)
@@ -171,58 +183,40 @@ class EcuDiagnostics:
 
     # -- inputs ----------------------------------------------------------------------------
 
-    def _pressure(
+    def _samples(
         self,
         t_s: float,
         now: int,
-        sample: PressureSample | None,
+        pressure: PressureSample | None,
+        drum_speed: DrumSpeedSample | None,
         cmd_bar: float | None,
         watchdog: bool,
-    ) -> tuple[float | None, int]:
-        if cmd_bar is not None and not _isfinite(cmd_bar):
-            cmd_bar = None
-        brake = self.brake
-        predicted = brake.step(cmd_bar)
-        if sample is None:  # not received: the link counts the loss; stale if it lasts
-            return None, self.pressure_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
-        flags = self.pressure_timing.age_flags(t_s, now, sample.t_ticks)
-        if not sample.valid:
-            return None, flags | _PRESSURE_DROPOUT
-        value = sample.pressure_bar
-        if not _isfinite(value):
-            self.pressure.check(t_s, value, value)
-            return None, flags | _PRESSURE_IMPLAUSIBLE
-        if (predicted is None and cmd_bar is not None) or watchdog:
-            brake.sync(value)  # start, or the plant holds its own safe pressure
-            self.pressure_trend.forget()
-            predicted = None
-        residual = value
-        if predicted is not None:
-            residual = value - predicted
-            if brake.implausible(value, predicted):
-                flags |= _PRESSURE_IMPLAUSIBLE
-            if self.pressure_trend.step(residual, predicted, brake.change):  # stateful: always
-                flags |= _PRESSURE_IMPLAUSIBLE
-        if self.pressure.check(t_s, value, residual):
-            flags |= _PRESSURE_IMPLAUSIBLE
-        # the recent pressure bound: max(measured, model), the builtin written out
-        model = predicted or 0.0
-        self._p_recent.push(model if model > value else value)
-        return value, flags
-
-    def _drum_sample(
-        self, t_s: float, now: int, sample: DrumSpeedSample | None
-    ) -> tuple[float | None, int]:
-        if sample is None:
-            return None, self.drum_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
-        flags = self.drum_timing.age_flags(t_s, now, sample.t_ticks)
-        if not sample.valid:
-            return None, flags | _DRUM_SPEED_DROPOUT
-        v = sample.speed_mps
-        if self.drum.check(t_s, v, v):
-            return None, flags | _DRUM_SPEED_IMPLAUSIBLE
-        self.wheel_drum.drum.push(t_s, v)
-        return v, flags
+    ) -> tuple[float | None, float | None, int]:
+        """The pressure and drum-speed samples through their checks (:mod:`.channels`): the
+        values the other checks may use (None: none, or not trusted) and the flags raised."""
+        mode = ch.WATCHDOG if watchdog else 0
+        p_ticks, p_bar, v_ticks, v = 0, 0.0, 0, 0.0
+        if pressure is not None:
+            mode |= ch.PRESSURE_ARRIVED | (ch.PRESSURE_VALID if pressure.valid else 0)
+            p_ticks, p_bar = pressure.t_ticks, float(pressure.pressure_bar)
+        if drum_speed is not None:
+            mode |= ch.DRUM_ARRIVED | (ch.DRUM_VALID if drum_speed.valid else 0)
+            v_ticks, v = drum_speed.t_ticks, float(drum_speed.speed_mps)
+        if cmd_bar is None or not _isfinite(cmd_bar):
+            cmd_bar = _NAN  # unknown
+        flags, model = ch.sample_channels(
+            self._samples_s, self._samples_c, t_s, self._t_start, now, mode, p_ticks, p_bar,
+            float(cmd_bar), v_ticks, v,
+        )  # fmt: skip
+        p_out = v_out = None
+        if mode & _PRESSURE_OK == _PRESSURE_OK and _isfinite(p_bar):
+            p_out = p_bar
+            # the recent pressure bound: max(measured, model), the builtin written out
+            self._p_recent.push(model if model > p_bar else p_bar)
+        if mode & _DRUM_OK == _DRUM_OK and not flags & _DRUM_SPEED_IMPLAUSIBLE:
+            v_out = v
+            self.wheel_drum.drum.push(t_s, v)  # the plausible drum samples, for the cross checks
+        return p_out, v_out, flags
 
     # -- cross checks ----------------------------------------------------------------------
 

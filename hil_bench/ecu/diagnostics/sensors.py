@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from hil_bench.ecu.diagnostics.state import ArrayChecked
 from hil_bench.estimators.jit import jit_enabled, kernel
 
 _MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
@@ -48,7 +49,7 @@ def stuck_samples(sigma_lsb: float) -> int | None:
     return 1 + math.ceil(math.log(_FALSE_STUCK) / math.log(worst))
 
 
-class SampleMonitor:
+class SampleMonitor(ArrayChecked):
     """Range, rate, noise and stuck checks of one scalar sensor (module docstring)."""
 
     def __init__(
