@@ -157,16 +157,25 @@ class EcuDiagnostics:
             t_s, now, pressure, drum_speed, pressure_cmd_bar, plant_watchdog
         )
         flags |= sample_flags
-        p_ok = p_bar is not None and not ((held | flags) & _PRESSURE_IMPLAUSIBLE)
+        seen = held | flags
+        p_ok = p_bar is not None and not (seen & _PRESSURE_IMPLAUSIBLE)
         p_hi = self._p_recent.max if p_ok else _INF
-        self._bounds(p_hi, v, held | flags)
         encoder, dyn = self.encoder, self.dyn
-        if edges:
+        # the motion bounds are this period's inputs' (they overwrite the last ones): only
+        # computed when an edge or the dropout check needs them (most periods need neither)
+        bounded = bool(edges)
+        if bounded:
+            self._bounds(p_hi, v, seen)
             enc = 0
             for e in edges:
                 enc |= encoder.edge(e, now, dyn)
             flags |= enc
-        if encoder.dropout(now, dyn):
+        dropout = encoder.dropout_without_bounds(now)
+        if dropout is None:
+            if not bounded:
+                self._bounds(p_hi, v, seen)
+            dropout = encoder.dropout_bounded(dyn)
+        if dropout:
             flags |= _ENCODER_DROPOUT
         encoder_ok = not ((held | flags) & _ENCODER)
         if flags & _PRESSURE_BAD:

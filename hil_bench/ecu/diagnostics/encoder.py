@@ -165,6 +165,7 @@ class EncoderMonitor:
         self._summaries_valid = False  # window/revolution summaries: recomputed after an edge
         self._refs: list[tuple[float, float]] | None = None  # dropout: (before_s, lo) per ref
         self._w_bound = math.inf  # dropout: an upper bound of the slowest speed at the last edge
+        self._elapsed = 0.0  # dropout: time since the last edge, for dropout_bounded
         self._dropped = False  # ENCODER_DROPOUT raised since the last edge
         self._forget_jitter()
 
@@ -371,6 +372,13 @@ class EncoderMonitor:
 
     def dropout(self, now: int, dyn: WheelBounds) -> bool:
         """No edge since the last one although the wheel must have turned several."""
+        verdict = self.dropout_without_bounds(now)
+        return verdict if verdict is not None else self.dropout_bounded(dyn)
+
+    def dropout_without_bounds(self, now: int) -> bool | None:
+        """:meth:`dropout`'s verdict where no motion bounds can change it, None where they
+        can (then :meth:`dropout_bounded` with this period's bounds decides): the caller
+        computes the bounds only for the periods that need them."""
         if self.last is None or not self.accepted:
             return False
         last_t = self.last[0]
@@ -395,10 +403,16 @@ class EncoderMonitor:
                     w_bound = lo
             self._w_bound = w_bound
         if self._w_bound * elapsed <= self._dropout_need:
-            return False  # the wheel cannot have turned enough yet: θ below needs no more
+            return False  # the wheel cannot have turned enough yet, whatever the bounds
+        self._elapsed = elapsed
+        return None
+
+    def dropout_bounded(self, dyn: WheelBounds) -> bool:
+        """:meth:`dropout` after :meth:`dropout_without_bounds` returned None (same period)."""
+        elapsed = self._elapsed
         w0, decel = math.inf, 0.0  # the slowest the wheel can be at the last edge
         recent_span, recent, decel_any = dyn.recent_span_s, dyn.decel_recent, dyn.decel_any
-        for before, lo in self._refs:
+        for before, lo in self._refs:  # type: ignore[union-attr]
             d = recent if before + elapsed <= recent_span else decel_any  # dyn.decel_max
             if lo - d * before < w0:
                 w0, decel = lo - d * before, d
