@@ -9,8 +9,11 @@ built from the same scenario, ``repeats`` times:
 - a clean pass times ``Ecu.step`` as a whole (nothing inside is touched);
 - a timed pass wraps the ECU's sub-objects' step methods (wheel speed, drum-speed filter,
   pressure-rate filter, each observer, diagnostics, controller) in ``perf_counter_ns`` pairs
-  *from here*, so the ECU core carries no timing code; ``glue`` is the timed pass's total less
-  its parts, less the wrappers' own cost (calibrated on a no-op and printed).
+  *from here*, so the ECU core carries no timing code; ``glue`` is, period by period, the
+  clean pass's total less the parts the timed pass measured (paired repeat by repeat). (It
+  used to be the timed pass's total less its parts and less the wrappers' cost calibrated on
+  a no-op; a wrapped call costs ≈ 1 µs more than that no-op here — the timed total exceeds
+  the clean one by that per call — which that figure counted as glue, ≈ 7 µs too much.)
 
 Every replay must reproduce the recorded commands bit for bit (else the bench raises): the
 numbers are those of the run that was recorded. Beside p50/p99/mean over all repeats, each part
@@ -242,17 +245,11 @@ def run_ecu_bench(
         wall, cpu = _replay_clean(rec)
         clean.append(wall)
         cpu_ns += cpu
-        totals, per_part, calls = _replay_timed(rec)
-        per_period_calls = calls / len(rec.periods)
+        totals, per_part, _ = _replay_timed(rec)
         timed_totals.append(totals)
         for i, values in enumerate(per_part):
             parts[i].append(values)
-        glue.append(
-            [
-                round(total - sum(values[k] for values in per_part) - overhead * per_period_calls)
-                for k, total in enumerate(totals)
-            ]
-        )
+        glue.append([ns - sum(values[k] for values in per_part) for k, ns in enumerate(wall)])
     result: dict[str, Any] = {
         "benchmark": "ecu",
         "scenario": rec.scenario.name,
@@ -280,7 +277,8 @@ def format_result(result: dict[str, Any]) -> str:
     lines = [
         f"ecu: {result['scenario']} replayed, {result['periods']} periods x "
         f"{result['repeats']} repeats, {result['edges']} edges; us per period "
-        f"(wrapper overhead {result['wrapper_overhead_us']:.2f} us/call, taken out of glue)",
+        f"(glue: total less the timed parts; a no-op wrapped costs "
+        f"{result['wrapper_overhead_us']:.2f} us/call)",
         f"{'part':<20}{'p50':>9}{'p99':>9}{'mean':>9}{'best p50':>10}",
     ]
     for name, s in us.items():
