@@ -1,8 +1,9 @@
 """The ECU's diagnostics, one step per control period: every concern's checks, then degradation.
 
 Order within a step: time (a restart resets everything), the link's counters, the pressure
-sample (against the brake model), the drum-speed sample, the motion bounds from the pressure
-the brake can have had, the encoder's edges, the drum against the wheel, and the degradation.
+sample (against the brake model) and the drum-speed sample (one kernel call for both,
+:mod:`.channels`), the motion bounds from the pressure the brake can have had, the encoder's
+edges, the drum against the wheel, and the degradation.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import math
 from collections.abc import Mapping
 
 from hil_bench.clock import TIMER_MODULUS
+from hil_bench.ecu.diagnostics import channels as ch
 from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
@@ -18,6 +20,7 @@ from hil_bench.ecu.diagnostics.drum_model import DrumMomentum
 from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
 from hil_bench.ecu.diagnostics.link import SampleTiming, link_flags
 from hil_bench.ecu.diagnostics.sensors import SampleMonitor
+from hil_bench.ecu.diagnostics.state import pack
 from hil_bench.ecu.diagnostics.wheel_drum import WheelDrumCheck
 from hil_bench.ecu.diagnostics.windows import SlidingMax
 from hil_bench.faults.flags import FLAG_BITS as F
@@ -32,6 +35,16 @@ from hil_bench.messages import (
 #: control periods behind the recent pressure bound
 PRESSURE_HISTORY_STEPS = 32
 _PRESSURE_BAD = F.PRESSURE_IMPLAUSIBLE | F.PRESSURE_DROPOUT
+# the flags the per-period path reads, as module constants (a namespace lookup each saved)
+_CLOCK_JUMP, _STALE_INPUT, _ENCODER, _ENCODER_DROPOUT = (
+    F.CLOCK_JUMP, F.STALE_INPUT, F.ENCODER, F.ENCODER_DROPOUT
+)  # fmt: skip
+_PRESSURE_IMPLAUSIBLE, _DRUM_SPEED_IMPLAUSIBLE = F.PRESSURE_IMPLAUSIBLE, F.DRUM_SPEED_IMPLAUSIBLE
+_isfinite = math.isfinite
+_INF = math.inf
+_NAN = math.nan
+_PRESSURE_OK = ch.PRESSURE_ARRIVED | ch.PRESSURE_VALID
+_DRUM_OK = ch.DRUM_ARRIVED | ch.DRUM_VALID
 
 
 class EcuDiagnostics:
@@ -78,11 +91,21 @@ class EcuDiagnostics:
         )
         self.wheel_drum = WheelDrumCheck(cfg, timer_tick_s, control_period_s)
         self.drum_momentum = DrumMomentum(cfg, timer_tick_s, control_period_s)
+        # the per-sample checks' state in one pair of arrays: one kernel call steps them all
+        # (:mod:`.channels`), in the order of its check indices
+        self._samples_s, self._samples_c = pack(
+            (self.brake, self.pressure_trend, self.pressure_timing, self.pressure,
+             self.drum_timing, self.drum)
+        )  # fmt: skip
         self.policy = DegradationPolicy(cfg)
         self._p_recent = SlidingMax(PRESSURE_HISTORY_STEPS)  # max(measured, model) per period
         self._pressure_margin = (
             4 * cfg.pressure_noise_std_bar + cfg.max_pressure_rate_bar_per_s * control_period_s
         )
+        # _bounds: the drum cap's noise terms and slip factor (v + 3σ + 2 LSB)(1 + κ)/R
+        self._drum_noise3 = 3 * cfg.drum_speed_noise_std_mps
+        self._drum_lsb2 = 2 * DRUM_SPEED_RESOLUTION_MPS
+        self._drum_slip = 1 + self.wheel_drum.overrun_slip
         self.reset()
 
     def reset(self) -> None:
@@ -101,7 +124,6 @@ class EcuDiagnostics:
         edges: tuple[EncoderEdge, ...],
         pressure: PressureSample | None,
         drum_speed: DrumSpeedSample | None,
-        *,
         pressure_cmd_bar: float | None = None,
         link_events: Mapping[str, int] | None = None,
         plant_watchdog: bool = False,
@@ -116,45 +138,58 @@ class EcuDiagnostics:
         the link's age limit, where a link measures it). ``plant_watchdog``: the plant's
         :class:`PeriodEnd` bit.
         """
-        if not math.isfinite(t_s / self.tick_s):  # no plant time: nothing can be judged
-            return self.policy.step(self._t_prev or 0.0, F.CLOCK_JUMP, False)
-        flags = F.NONE
-        if self._t_prev is not None:
-            if t_s < self._t_prev:  # the plant restarted: start over
+        tick_s = self.tick_s
+        if not _isfinite(t_s / tick_s):  # no plant time: nothing can be judged
+            return self.policy.step(self._t_prev or 0.0, _CLOCK_JUMP, False)
+        flags = 0
+        t_prev = self._t_prev
+        if t_prev is not None:
+            if t_s < t_prev:  # the plant restarted: start over
                 self.reset()
-                flags |= F.CLOCK_JUMP
-            elif t_s - self._t_prev > self.cfg.stale_after_s:
-                flags |= F.STALE_INPUT  # no period reached us for a while
+                flags = _CLOCK_JUMP
+            elif t_s - t_prev > self.cfg.stale_after_s:
+                flags = _STALE_INPUT  # no period reached us for a while
         if self._t_start is None:
             self._t_start = t_s
         self._t_prev = t_s
         held = self.policy.held(t_s)  # raised within hold_s before this step
-        now = round(t_s / self.tick_s) % TIMER_MODULUS
+        now = round(t_s / tick_s) % TIMER_MODULUS
         if link_events or plant_watchdog:
             flags |= link_flags(link_events, plant_watchdog)
-        p_bar, pf = self._pressure(t_s, now, pressure, pressure_cmd_bar, plant_watchdog)
-        v, df = self._drum_sample(t_s, now, drum_speed)
-        flags |= pf | df
-        p_ok = p_bar is not None and not ((held | flags) & F.PRESSURE_IMPLAUSIBLE)
-        p_hi = self._p_recent.max if p_ok else math.inf
-        self._bounds(p_hi, v, held | flags)
-        enc = F.NONE
+        p_bar, v, sample_flags = self._samples(
+            t_s, now, pressure, drum_speed, pressure_cmd_bar, plant_watchdog
+        )
+        flags |= sample_flags
+        seen = held | flags
+        p_ok = p_bar is not None and not (seen & _PRESSURE_IMPLAUSIBLE)
+        p_hi = self._p_recent.max if p_ok else _INF
         encoder, dyn = self.encoder, self.dyn
-        for e in edges:
-            enc |= encoder.edge(e, now, dyn)
-        if encoder.dropout(now, dyn):
-            enc |= F.ENCODER_DROPOUT
-        flags |= enc
-        encoder_ok = not ((held | flags) & F.ENCODER)
+        # the motion bounds are this period's inputs' (they overwrite the last ones): only
+        # computed when an edge or the dropout check needs them (most periods need neither)
+        bounded = bool(edges)
+        if bounded:
+            self._bounds(p_hi, v, seen)
+            enc = 0
+            for e in edges:
+                enc |= encoder.edge(e, now, dyn)
+            flags |= enc
+        dropout = encoder.dropout_without_bounds(now)
+        if dropout is None:
+            if not bounded:
+                self._bounds(p_hi, v, seen)
+            dropout = encoder.dropout_bounded(dyn)
+        if dropout:
+            flags |= _ENCODER_DROPOUT
+        encoder_ok = not ((held | flags) & _ENCODER)
         if flags & _PRESSURE_BAD:
-            p_hi = math.inf
+            p_hi = _INF
         flags |= self.wheel_drum.check(t_s, now, v, encoder if encoder_ok else None, p_hi)
         if self.drum_momentum.enabled:
             flags |= self.drum_momentum.check(
-                t_s, now, v, None if p_hi == math.inf else p_bar,
+                t_s, now, v, None if p_hi == _INF else p_bar,
                 encoder.window if encoder_ok else None, encoder.dtheta,
             )  # fmt: skip
-        anomaly, encoder.anomaly = encoder.anomaly or bool(flags & F.CLOCK_JUMP), False
+        anomaly, encoder.anomaly = encoder.anomaly or bool(flags & _CLOCK_JUMP), False
         return self.policy.step(t_s, flags, anomaly)
 
     @property
@@ -165,55 +200,40 @@ class EcuDiagnostics:
 
     # -- inputs ----------------------------------------------------------------------------
 
-    def _pressure(
+    def _samples(
         self,
         t_s: float,
         now: int,
-        sample: PressureSample | None,
+        pressure: PressureSample | None,
+        drum_speed: DrumSpeedSample | None,
         cmd_bar: float | None,
         watchdog: bool,
-    ) -> tuple[float | None, int]:
-        if cmd_bar is not None and not math.isfinite(cmd_bar):
-            cmd_bar = None
-        predicted = self.brake.step(cmd_bar)
-        if sample is None:  # not received: the link counts the loss; stale if it lasts
-            return None, self.pressure_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
-        flags = self.pressure_timing.age_flags(t_s, now, sample.t_ticks)
-        if not sample.valid:
-            return None, flags | F.PRESSURE_DROPOUT
-        value = sample.pressure_bar
-        if not math.isfinite(value):
-            self.pressure.check(t_s, value, value)
-            return None, flags | F.PRESSURE_IMPLAUSIBLE
-        if (predicted is None and cmd_bar is not None) or watchdog:
-            self.brake.sync(value)  # start, or the plant holds its own safe pressure
-            self.pressure_trend.forget()
-            predicted = None
-        residual = value
-        if predicted is not None:
-            residual = value - predicted
-            if self.brake.implausible(value, predicted):
-                flags |= F.PRESSURE_IMPLAUSIBLE
-            if self.pressure_trend.step(residual, predicted, self.brake.change):
-                flags |= F.PRESSURE_IMPLAUSIBLE
-        if self.pressure.check(t_s, value, residual):
-            flags |= F.PRESSURE_IMPLAUSIBLE
-        self._p_recent.push(max(value, predicted or 0.0))
-        return value, flags
-
-    def _drum_sample(
-        self, t_s: float, now: int, sample: DrumSpeedSample | None
-    ) -> tuple[float | None, int]:
-        if sample is None:
-            return None, self.drum_timing.stale(t_s, self._t_start)  # type: ignore[arg-type]
-        flags = self.drum_timing.age_flags(t_s, now, sample.t_ticks)
-        if not sample.valid:
-            return None, flags | F.DRUM_SPEED_DROPOUT
-        v = sample.speed_mps
-        if self.drum.check(t_s, v, v):
-            return None, flags | F.DRUM_SPEED_IMPLAUSIBLE
-        self.wheel_drum.drum.push(t_s, v)
-        return v, flags
+    ) -> tuple[float | None, float | None, int]:
+        """The pressure and drum-speed samples through their checks (:mod:`.channels`): the
+        values the other checks may use (None: none, or not trusted) and the flags raised."""
+        mode = ch.WATCHDOG if watchdog else 0
+        p_ticks, p_bar, v_ticks, v = 0, 0.0, 0, 0.0
+        if pressure is not None:
+            mode |= ch.PRESSURE_ARRIVED | (ch.PRESSURE_VALID if pressure.valid else 0)
+            p_ticks, p_bar = pressure.t_ticks, float(pressure.pressure_bar)
+        if drum_speed is not None:
+            mode |= ch.DRUM_ARRIVED | (ch.DRUM_VALID if drum_speed.valid else 0)
+            v_ticks, v = drum_speed.t_ticks, float(drum_speed.speed_mps)
+        if cmd_bar is None or not _isfinite(cmd_bar):
+            cmd_bar = _NAN  # unknown
+        flags, model = ch.sample_channels(
+            self._samples_s, self._samples_c, t_s, self._t_start, now, mode, p_ticks, p_bar,
+            float(cmd_bar), v_ticks, v,
+        )  # fmt: skip
+        p_out = v_out = None
+        if mode & _PRESSURE_OK == _PRESSURE_OK and _isfinite(p_bar):
+            p_out = p_bar
+            # the recent pressure bound: max(measured, model), the builtin written out
+            self._p_recent.push(model if model > p_bar else p_bar)
+        if mode & _DRUM_OK == _DRUM_OK and not flags & _DRUM_SPEED_IMPLAUSIBLE:
+            v_out = v
+            self.wheel_drum.drum.push(t_s, v)  # the plausible drum samples, for the cross checks
+        return p_out, v_out, flags
 
     # -- cross checks ----------------------------------------------------------------------
 
@@ -221,15 +241,16 @@ class EcuDiagnostics:
         """Refresh the motion bounds from the pressure the brake can have had recently
         (``p_hi``, inf: unknown) and the drum speed ``v``; ``seen``: flags held or raised."""
         cfg, dyn = self.cfg, self.dyn
-        if p_hi != math.inf and self._p_recent.size:
-            dyn.pressure_hi_bar = min(p_hi + self._pressure_margin, cfg.max_pressure_bar)
-            dyn.recent_span_s = (self._p_recent.size - 1) * self.period_s
+        p_max = cfg.max_pressure_bar
+        size = self._p_recent.size
+        if p_hi != _INF and size:
+            p_hi += self._pressure_margin
+            # min(p_hi + margin, P_max), the builtin written out
+            dyn.set_recent(p_max if p_max < p_hi else p_hi, (size - 1) * self.period_s)
         else:
-            dyn.pressure_hi_bar = cfg.max_pressure_bar
-            dyn.recent_span_s = 0.0
-        dyn.refresh()
-        if v is not None and not seen & F.DRUM_SPEED_IMPLAUSIBLE:
-            v_hi = v + 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
-            dyn.drum_cap_radps = v_hi * (1 + self.wheel_drum.overrun_slip) / cfg.radius_m
+            dyn.set_recent(p_max, 0.0)
+        if v is not None and not seen & _DRUM_SPEED_IMPLAUSIBLE:
+            v_hi = v + self._drum_noise3 + self._drum_lsb2
+            dyn.drum_cap_radps = v_hi * self._drum_slip / cfg.radius_m
         else:
             dyn.drum_cap_radps = None
