@@ -263,10 +263,10 @@ def test_ecu_restart_fault_in_a_realtime_run(tmp_path, scenarios_dir):
     """process_restart: the supervisor kills the ECU mid-stop; the plant's watchdog holds the safe
     pressure, the new ECU joins the stop in progress and detects the restart."""
     out = tmp_path / "restart"
-    # the scenario's 5 s: the new ECU has 4 s to start (imports at normal priority on a loaded
-    # machine) while the realtime plant holds its schedule
+    # 8 s: the new ECU has 7 s to start (its imports, at normal priority, took over 4 s on a
+    # machine loaded by other sessions) while the realtime plant holds its schedule
     main(["run", str(scenarios_dir / "faults_ecu_restart.yaml"), "--out", str(out),
-          "--quiet", "--isolate"])  # fmt: skip
+          "--quiet", "--isolate", "--set", "duration_s=8"])  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     (fault,) = summary["faults"]
     assert fault["kind"] == "process_restart"
