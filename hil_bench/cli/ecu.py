@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
 
     plan = load_node_plan(args)
     scenario = plan.scenario(0)
-    node_process.for_loop_node(scenario, "ecu")  # before the link opens: its threads inherit it
+    node_process.for_loop_node(scenario)  # before the link opens: its threads inherit it
     node_process.freeze_startup()
     for stats in EcuNode(plan, key=node_key(args, scenario)).run():
         print(json.dumps({k: v for k, v in stats.items() if k != "link"}))

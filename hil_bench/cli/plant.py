@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
             )
     plan = load_node_plan(args)
     scenario = plan.scenario(args.first_stop)
-    node_process.for_loop_node(scenario, "plant")  # before the link opens: its threads inherit it
+    node_process.for_loop_node(scenario)  # before the link opens: its threads inherit it
     node_process.freeze_startup()
     key = node_key(args, scenario)
     for stats in PlantNode(plan, wait_for, args.first_stop, key=key).run():

@@ -13,7 +13,7 @@ HIL rigs run their loop at a real-time priority for this reason (PREEMPT_RT prac
 SCHED_FIFO priority below the kernel's interrupt threads, 50). The monitor stays at normal
 priority: observation yields to the loop (DESIGN §10). Linux throttles real-time tasks to 95 %
 of each second (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot freeze
-the host; the plant sleeps to ≈ 200 µs before each deadline, so it spins 20 % of a core at most.
+the host; at a real-time priority the plant sleeps to its deadlines without spinning (:func:`spin_s`).
 
 A thread inherits the policy of the thread that starts it: :func:`apply` runs before a node
 opens its link, so the link's receive threads (python-can's, Zenoh's runtime) share it.
@@ -59,39 +59,19 @@ def apply(priority: int) -> str:
 
 
 def describe() -> str:
-    """The calling thread's scheduling: ``fifo 50``, ``fifo 50 cpu 1``, ``other``."""
+    """The calling thread's scheduling: ``fifo 50``, ``other``."""
     policy = os.sched_getscheduler(0)
     names = {os.SCHED_FIFO: "fifo", os.SCHED_RR: "rr"}
     if policy not in names:
         return "other"
-    text = f"{names[policy]} {os.sched_getparam(0).sched_priority}"
-    cpus = os.sched_getaffinity(0)
-    return f"{text} cpu {min(cpus)}" if len(cpus) == 1 else text
+    return f"{names[policy]} {os.sched_getparam(0).sched_priority}"
 
 
-def for_loop_node(scenario: Scenario, node: str) -> str:
-    """A plant or ECU process: the scenario's ``transport.priority`` in realtime mode, each on a
-    CPU of its own where there are two (:func:`pin`); lockstep waits for every frame whatever
-    the load, so it keeps normal scheduling."""
+def for_loop_node(scenario: Scenario) -> str:
+    """A plant or ECU process: the scenario's ``transport.priority`` in realtime mode; lockstep
+    waits for every frame whatever the load, so it keeps normal scheduling."""
     transport = scenario.transport
-    described = apply(transport.priority if transport.mode == "realtime" else 0)
-    if described != "other":
-        pin(node)
-    return describe()
-
-
-#: The CPU of each loop node, counted from the last one the process may use.
-_CPU_FROM_LAST = {"plant": 1, "ecu": 2}
-
-
-def pin(node: str) -> None:
-    """Keep a real-time node on a CPU of its own (the plant the last, the ECU the one before):
-    Linux throttles real-time tasks that take more than 95 % of a CPU (``RT throttling
-    activated`` appeared on this VM with both nodes at SCHED_FIFO and unpinned), and two loop
-    nodes sharing one CPU add up; with fewer than two CPUs nothing is pinned."""
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) >= 2:
-        os.sched_setaffinity(0, {cpus[-_CPU_FROM_LAST[node]]})
+    return apply(transport.priority if transport.mode == "realtime" else 0)
 
 
 def spin_s() -> float:

@@ -88,26 +88,3 @@ def test_start_up_objects_leave_the_collector_and_later_cycles_are_still_collect
     assert got["tracked"] > 50_000 and got["frozen"] > 0.9 * got["tracked"]
     assert got["left"] < 1_000
     assert got["collected"] >= 2  # the two objects of the cycle made after the freeze
-
-
-PIN_CHILD = """
-import json, os, sys
-from hil_bench.runner import node_process
-node_process.pin(sys.argv[1])
-print(json.dumps(sorted(os.sched_getaffinity(0))))
-"""
-
-
-def test_each_loop_node_gets_a_cpu_of_its_own():
-    cpus = sorted(os.sched_getaffinity(0))
-    got = {}
-    for node in ("plant", "ecu"):
-        done = subprocess.run(
-            [sys.executable, "-c", PIN_CHILD, node], capture_output=True, text=True, timeout=60
-        )
-        assert done.returncode == 0, done.stderr
-        got[node] = json.loads(done.stdout)
-    if len(cpus) >= 2:
-        assert got == {"plant": [cpus[-1]], "ecu": [cpus[-2]]}
-    else:
-        assert got == {"plant": cpus, "ecu": cpus}

@@ -8,7 +8,6 @@ over when the ECU falls silent. Run inside ``scripts/isolated`` (a fresh network
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -159,12 +158,8 @@ def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
         ).returncode
         == 0
     )
-    cpus = sorted(os.sched_getaffinity(0))
-    for node, cpu in (("plant", cpus[-1]), ("ecu", cpus[-2] if len(cpus) > 1 else None)):
-        expected = (
-            "other" if not permitted else "fifo 50" + (f" cpu {cpu}" if len(cpus) > 1 else "")
-        )
-        assert summary["nodes"][node]["scheduler"] == expected
+    for node in ("plant", "ecu"):
+        assert summary["nodes"][node]["scheduler"] == ("fifo 50" if permitted else "other")
     for key in ("loop_lateness_ms", "event_latency_ms", "command_round_trip_ms"):
         assert timing[key]["p50"] is not None and timing[key]["max"] >= timing[key]["p50"]
     assert timing["deadline_misses"] is not None
