@@ -13,7 +13,8 @@ HIL rigs run their loop at a real-time priority for this reason (PREEMPT_RT prac
 SCHED_FIFO priority below the kernel's interrupt threads, 50). The monitor stays at normal
 priority: observation yields to the loop (DESIGN §10). Linux throttles real-time tasks to 95 %
 of each second (``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway node cannot freeze
-the host; at a real-time priority the plant sleeps to its deadlines without spinning (:func:`spin_s`).
+the host; at a real-time priority the plant sleeps to its deadlines without spinning
+(:func:`spin_s`).
 
 A thread inherits the policy of the thread that starts it: :func:`apply` runs before a node
 opens its link, so the link's receive threads (python-can's, Zenoh's runtime) share it.
