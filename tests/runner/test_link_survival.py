@@ -25,7 +25,8 @@ pytestmark = pytest.mark.network
 
 #: the shipped frame-loss scenario, its fault replaced by the one under test
 SCENARIO = "faults_link_frame_loss.yaml"
-SHORT = ["--set", "duration_s=0.7", "--quiet"]
+#: --isolate: ports of its own (make test runs these beside other tests)
+SHORT = ["--set", "duration_s=0.7", "--quiet", "--isolate"]
 #: a hung run fails the test instead of stalling the suite (the old lockstep took minutes)
 RUN_TIMEOUT_S = 240
 DETECT_S = 0.05

@@ -17,7 +17,8 @@ from hil_bench.messages import BrakeCommand
 from hil_bench.security.keys import KEY_ENV, generate_key
 from hil_bench.security.node_link import decode_status, encode_status, link_frames, secure_pair
 
-SHORT = ["--set", "duration_s=0.6", "--quiet"]
+#: --isolate: ports of its own (make test runs these beside other tests)
+SHORT = ["--set", "duration_s=0.6", "--quiet", "--isolate"]
 AUTH = ["--set", "security.authenticate=true"]
 TRACES = ("truth.csv", "ecu.csv", "edges.csv")
 
