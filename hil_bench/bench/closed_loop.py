@@ -8,7 +8,8 @@
   the plant's loop lateness and deadline misses, the ECU's event age, the command round
   trip, the ECU's compute time, and each process's CPU in cores over the stop
   (``time.process_time``, i.e. utime + stime of ``/proc/<pid>/stat``, over the stop's wall time);
-- lockstep: the same stop over each link as fast as the handshake allows (real-time factor).
+- lockstep: the same stop over each link as fast as the handshake allows (real-time factor),
+  and where each period's wall time goes, hop by hop (:mod:`hil_bench.runner.hop_trace`).
 
 The VM pauses for 1–5 ms a few times per 10 s whatever runs, so the figures are compared as
 ratios to the floor of the same run, not as absolute numbers (DESIGN §9).
@@ -58,13 +59,16 @@ def floors(periods: int) -> dict[str, Any]:
 
 
 def _run(transport: str, mode: str, out: Path) -> dict[str, Any]:
+    from hil_bench.runner.hop_trace import hop_table
     from hil_bench.runner.run import run_scenario
     from hil_bench.scenario.load import load_scenario
 
     scenario = load_scenario(SCENARIO, [f"transport.kind={transport}", f"transport.mode={mode}"])
-    summary = run_scenario(scenario, out / f"{transport}-{mode}", show_progress=False)
+    run_dir = out / f"{transport}-{mode}"
+    summary = run_scenario(scenario, run_dir, show_progress=False)
     t = summary["timing"]
     return {
+        "hops": hop_table(run_dir) if mode == "lockstep" else None,
         "transport": transport,
         "mode": mode,
         "steps": summary["steps"],
@@ -151,4 +155,13 @@ def format_closed_loop(result: dict[str, Any]) -> str:
                 floors_text.append(f"{r['transport']} realtime, bare loops {when}:")
                 for kind, floor in r[f"floor_{when}"].items():
                     floors_text.append(_floor_line(kind, floor))
-    return "\n".join(lines + floors_text)
+    hops_text = []
+    for r in result["runs"]:
+        if r.get("hops"):
+            hops_text.append(f"{r['transport']} lockstep, one period hop by hop (µs):")
+            hops_text.append(f"  {'hop':<46}{'p50':>8}{'p99':>8}{'mean':>8}")
+            for h in r["hops"]:
+                hops_text.append(
+                    f"  {h['hop']:<46}{h['p50_us']:>8.1f}{h['p99_us']:>8.1f}{h['mean_us']:>8.1f}"
+                )
+    return "\n".join(lines + floors_text + hops_text)

@@ -244,7 +244,18 @@ class Link(ABC):
         self.send_frames(self._encoder.encode(msg))
 
     def send_many(self, msgs: Sequence[Any]) -> None:
-        """Send several messages in one transport call (one Zenoh put per frame type)."""
+        """Send several messages, in order (one Zenoh put per frame type).
+
+        Without a transmit filter each message goes to the transport as soon as it is encoded:
+        the first (a node's control message: sensor frame, command) is on the wire before the
+        others (observation: truth, estimates) cost anything — in lockstep the peer computes
+        while they are encoded. With a filter (link faults, SecOC) they pass it in one call.
+        """
+        if self.tx_filter is None:
+            encode = self._encoder.encode
+            for msg in msgs:
+                self.send_frames(encode(msg))
+            return
         frames: list[Frame] = []
         for msg in msgs:
             frames += self._encoder.encode(msg)

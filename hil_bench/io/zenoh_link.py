@@ -20,6 +20,19 @@ Two classes of lanes (DESIGN §10, control path vs observation):
   (counted by the monitor) and never back-pressures the loop; the lossless record is each
   node's own :class:`~hil_bench.io.frame_log.FrameLog`.
 
+Receiving (``receive``): with ``callback`` (the default) Zenoh's receive thread runs a Python
+callback per sample, which takes the GIL and hands the sample to the node's thread through a
+:class:`~hil_bench.io.frame_queue.FrameQueue` — timeouts to the µs, as the realtime plant's
+polling needs. With ``channel`` (lockstep) the link's control lane (``sensors`` for the ECU,
+``command`` for the plant) goes into a Zenoh FIFO channel that the node's thread blocks on:
+Zenoh's thread never takes the GIL for it, so the node's thread wakes once per sample instead
+of waking, finding the GIL held by the callback and sleeping again (≈ 60 µs less per round
+trip here, ``hil-bench bench links``). The other lanes (heartbeats) keep their callback, which
+wakes the channel with an empty session-local sample; a timer does the same every
+``CHANNEL_TICK_S``, so that a wait with a timeout ends at most that late. The control lane's
+samples are taken before the other lanes' (each of these was received after the control
+samples already in the channel), so the order of arrival is kept where lockstep depends on it.
+
 Defaults (DESIGN §4, §8): peer mode, listening on loopback only, multicast scouting off.
 """
 
@@ -29,7 +42,9 @@ import json
 import os
 import re
 import struct
+import threading
 import time
+from collections import deque
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -57,6 +72,11 @@ LANES: dict[str, tuple[tuple[str, ...], zenoh.Priority, bool]] = {
 LANE_OF = {frame: lane for lane, (frames, _, _) in LANES.items() for frame in frames}
 #: Longest wait of an observation put for queue room before it is dropped, µs.
 DROP_WAIT_US = 100
+#: ``receive: channel``: how late a receive with a timeout may end (the wake-up timer's period).
+CHANNEL_TICK_S = 0.005
+#: ``receive: channel``: samples the control lane's FIFO channel holds (then Zenoh waits).
+CHANNEL_CAPACITY = 4096
+RECEIVE_MODES = ("callback", "channel")
 _HEADER = struct.Struct("<HB")  # frame ID, length
 _CONGESTION = {"block": zenoh.CongestionControl.BLOCK, "drop": zenoh.CongestionControl.DROP}
 #: Environment variable naming a node's Zenoh configuration file (TLS certificates; written by
@@ -142,6 +162,7 @@ class ZenohLink(Link):
         "express": False,  # batching halves the cost of a put (docs/links.md); see bench links
         "zenoh": {},  # extra Zenoh config: path -> JSON value
         "config_file": "",  # base Zenoh config file (TLS); empty: $HIL_BENCH_ZENOH_CONFIG
+        "receive": "callback",  # or "channel" (lockstep; module docstring)
     }
 
     def _check_config(self) -> None:
@@ -166,6 +187,10 @@ class ZenohLink(Link):
             )
         if cfg["mode"] == "client" and not cfg["connect"]:
             raise LinkConfigError("connect", "a router endpoint in client mode", "[]", self.source)
+        if cfg["receive"] not in RECEIVE_MODES:
+            raise LinkConfigError(
+                "receive", " or ".join(RECEIVE_MODES), repr(cfg["receive"]), self.source
+            )
 
     def key(self, lane: str) -> str:
         """The key expression of one lane (``sensors``, ``command``, ``truth``, ...)."""
@@ -173,7 +198,9 @@ class ZenohLink(Link):
 
     def _open(self) -> None:
         cfg = self.config
-        self._inbox: FrameQueue[tuple[int, bytes, int]] = FrameQueue()
+        #: (payload, receive time) per sample, from Zenoh's threads; then its frames in order
+        self._inbox: FrameQueue[tuple[bytes, int]] = FrameQueue()
+        self._batch: deque[tuple[int, bytes, int]] = deque()
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
         config_file = cfg["config_file"] or os.environ.get(CONFIG_ENV, "")
@@ -208,7 +235,24 @@ class ZenohLink(Link):
                 express=cfg["express"],
                 reliability=zenoh.Reliability.RELIABLE,
             )
-        for lane in sorted({LANE_OF[n] for n in self.subscribe}):
+        lanes = sorted({LANE_OF[n] for n in self.subscribe})
+        control = [lane for lane in lanes if lane in ("sensors", "command")]
+        self._channel: zenoh.Subscriber[Any] | None = None
+        self._wake: zenoh.Publisher | None = None
+        self._ticker: threading.Thread | None = None
+        self._stop_ticks = threading.Event()
+        if cfg["receive"] == "channel" and len(control) == 1:
+            key = self.key(control[0])
+            lanes.remove(control[0])
+            self._channel = self._session.declare_subscriber(
+                key, zenoh.handlers.FifoChannel(CHANNEL_CAPACITY)
+            )
+            self._wake = self._session.declare_publisher(
+                key, allowed_destination=zenoh.Locality.SESSION_LOCAL
+            )
+            self._ticker = threading.Thread(target=self._tick, name="zenoh-link-tick", daemon=True)
+            self._ticker.start()
+        for lane in lanes:
             self._subscribers.append(
                 self._session.declare_subscriber(
                     self.key(lane), zenoh.handlers.Callback(self._on_sample, indirect=False)
@@ -216,18 +260,31 @@ class ZenohLink(Link):
             )
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        now = time.monotonic_ns()
-        frames = unpack_batch(sample.payload.to_bytes())
-        put = self._inbox.put
-        if frames is None:
-            put((-1, b"", now))  # counted as corrupt
-            return
-        wanted = self._subscribe_ids
-        for frame_id, data in frames:
-            if frame_id in wanted:
-                put((frame_id, data, now))
+        # one put per sample, the rest on the node's thread: the callback holds the GIL for
+        # as short as possible, so the woken node thread does not wait for it (issue 10)
+        self._inbox.put((sample.payload.to_bytes(), time.monotonic_ns()))
+        wake = self._wake
+        if wake is not None:  # the node's thread may be blocked on the channel
+            wake.put(b"")
+
+    def _tick(self) -> None:
+        """``receive: channel``: wake the channel now and then, so that timeouts hold."""
+        wake = self._wake
+        while wake is not None and not self._stop_ticks.wait(CHANNEL_TICK_S):
+            wake.put(b"")
 
     def _close(self) -> None:
+        ticker = getattr(self, "_ticker", None)
+        if ticker is not None:
+            self._stop_ticks.set()
+            ticker.join()
+            self._ticker = None
+        if getattr(self, "_wake", None) is not None:
+            self._wake.undeclare()  # type: ignore[union-attr]
+            self._wake = None
+        if getattr(self, "_channel", None) is not None:
+            self._channel.undeclare()  # type: ignore[union-attr]
+            self._channel = None
         for sub in getattr(self, "_subscribers", ()):
             sub.undeclare()
         for pub in getattr(self, "_publishers", {}).values():
@@ -266,4 +323,45 @@ class ZenohLink(Link):
             self._publishers[lane].put(pack_batch(batch))
 
     def _recv_bytes(self, timeout_s: float) -> tuple[int, bytes, int] | None:
-        return self._inbox.get(timeout_s)
+        batch = self._batch
+        if batch:
+            return batch.popleft()
+        deadline = time.monotonic() + timeout_s
+        wanted = self._subscribe_ids
+        while True:
+            got = self._next_sample(timeout_s)
+            if got is None:
+                return None
+            payload, rx_ns = got
+            frames = unpack_batch(payload)
+            if frames is None:
+                return -1, b"", rx_ns  # counted as corrupt
+            batch.extend((i, d, rx_ns) for i, d in frames if i in wanted)
+            if batch:
+                return batch.popleft()
+            timeout_s = deadline - time.monotonic()  # none of its frames is ours: wait on
+            if timeout_s <= 0.0:
+                return None
+
+    def _next_sample(self, timeout_s: float) -> tuple[bytes, int] | None:
+        """(payload, receive time) of the next sample within ``timeout_s``, or None."""
+        channel = self._channel
+        if channel is None:
+            return self._inbox.get(timeout_s)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            sample = channel.try_recv()
+            if sample is not None:
+                payload = sample.payload.to_bytes()
+                if payload:  # an empty one is a wake-up
+                    return payload, time.monotonic_ns()
+                continue
+            got = self._inbox.get(0.0)  # the other lanes, after the channel's samples
+            if got is not None:
+                return got
+            if time.monotonic() >= deadline:
+                return None
+            sample = channel.recv()  # a control sample, a wake-up or a tick
+            payload = sample.payload.to_bytes()
+            if payload:
+                return payload, time.monotonic_ns()

@@ -25,6 +25,7 @@ from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import PeriodEnd, Truth
 from hil_bench.runner.assemble import build_ecu, needs_truth
+from hil_bench.runner.hop_trace import HopTrace
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
     LinkEvents,
@@ -82,6 +83,8 @@ class _EcuStop:
         self.record = FrameLog()  # the stop's lossless record of what the ECU sent
         link.recorder = self.record
         self.compute_ns: list[int] = []
+        #: lockstep: the instants of each period's hops (hil_bench.runner.hop_trace)
+        self.trace = None if self.realtime else HopTrace("ecu")
         self.event_age_ns: list[int] = []
         self.steps = 0
         self._t0_ns: int | None = None
@@ -89,6 +92,9 @@ class _EcuStop:
         self._cpu0 = time.process_time()
 
     def take(self, msg: Any, rx_ns: int, link: Any) -> None:
+        if self.trace is not None and isinstance(msg, PeriodEnd):
+            self.trace.points["marker_taken"][msg.step] = time.monotonic_ns()
+            self.trace.points["marker_rx"][msg.step] = rx_ns
         if isinstance(msg, PeriodEnd) and self.realtime:
             if self.inbox.is_restart(msg.step):
                 self._t0_ns = None  # a restarted plant has a new time origin
@@ -129,6 +135,9 @@ class _EcuStop:
 
     def _compute(self, period: Period, link: Any) -> None:
         t_start = time.perf_counter_ns()
+        trace = self.trace
+        if trace is not None:
+            trace.points["compute"][period.end.step] = time.monotonic_ns()
         events = self.link_events()
         # reorders across frame types show in the order of arrival, not in the alive counters
         events["reordered"] += period.reordered
@@ -144,7 +153,11 @@ class _EcuStop:
         command, estimates = self.ecu.step(
             period.edges, period.pressure, period.drum_speed, period.end, period.truth
         )
+        if trace is not None:
+            trace.points["computed"][period.end.step] = time.monotonic_ns()
         link.send_many((command, estimates))
+        if trace is not None:
+            trace.points["answered"][period.end.step] = time.monotonic_ns()
         if (
             not self.realtime
             and self.fault_filter is not None
@@ -247,5 +260,7 @@ class EcuNode:
         send_heartbeat(link, "ecu", NodeState.FINALIZED, stop.index)
         stats = stop.stats(link)
         write_frame_log(stop.run_dir, "ecu", stop.record)
+        if stop.trace is not None:
+            stop.trace.save(stop.run_dir)
         write_node_stats(stop.run_dir, "ecu", stats)
         self.stops.append(stats)

@@ -2,7 +2,9 @@
 
 Zenoh (peer mode, scouting off): the plant listens on ``transport.zenoh.listen``; the ECU and
 the monitor listen on their own loopback endpoint and connect to ``transport.zenoh.connect``
-(the plant's, or a router's in client mode). CAN: every node opens the same bus.
+(the plant's, or a router's in client mode); in lockstep the nodes receive their control lane
+through a Zenoh channel (``receive: channel``, :mod:`hil_bench.io.zenoh_link`). CAN: every node
+opens the same bus.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ def link_config(scenario: Scenario, node: str) -> dict[str, Any]:
             cfg |= {"listen": list(z.listen), "connect": []}
         if z.mode == "client":
             cfg["listen"] = []
+        if transport.mode == "lockstep":  # the node thread waits in Zenoh's channel (no GIL hop)
+            cfg["receive"] = "channel"
         return cfg
     if transport.kind == "can":
         c = transport.can

@@ -27,6 +27,7 @@ from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
 from hil_bench.runner.assemble import Assembly
+from hil_bench.runner.hop_trace import HopTrace
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
     link_delta,
@@ -108,6 +109,8 @@ class PlantNode:
         self.link.flush()  # the last observation batch
         self.link.recorder = None
         write_frame_log(run_dir, "plant", record)
+        if stop.trace is not None:
+            stop.trace.save(run_dir)
         for _ in range(3):
             send_heartbeat(self.link, "plant", NodeState.FINALIZED, i)
             time.sleep(HEARTBEAT_PERIOD_S)
@@ -154,6 +157,10 @@ class _Stop:
         self.round_trip_ns: list[int] = []
         self.lockstep_timeouts = 0
         self.watchdog_periods = 0
+        #: lockstep: the instants of each period's hops (hil_bench.runner.hop_trace)
+        self.trace = HopTrace("plant") if self.mode != "realtime" else None
+        points = self.trace.points if self.trace is not None else None
+        self._stamps = None if points is None else (points["step"], points["send"], points["sent"])
 
     def run(self, run_dir: Any) -> dict[str, Any]:
         wall0 = time.perf_counter()
@@ -193,6 +200,8 @@ class _Stop:
         a = self.assembly
         plant, faults, link = a.plant, a.sensor_faults, self.link
         security = self.security
+        stamps = self._stamps
+        now_ns = time.monotonic_ns
         steps = 0
         for k in range(a.n_steps):
             if security is not None:
@@ -200,16 +209,21 @@ class _Stop:
             if clock is not None:
                 clock.wait_until(k + 1, self._poll)
                 self._drain()  # a late period waits for nothing: take what has arrived
+            if stamps is not None:
+                stamps[0][k] = now_ns()
             command, self._command = self._command, None
             frame, truth = plant.step(command)
             frame = faults.apply(frame, truth.t_s)
             if security is not None:
                 security.t_s = truth.t_s  # rejections are dated on plant time
             self.watchdog_periods += frame.period_end.watchdog
-            self._sent_ns[k] = time.monotonic_ns()
+            self._sent_ns[k] = sent_ns = now_ns()
             if self.fault_filter is not None:
                 self.fault_filter.t_s = truth.t_s
             link.send_many((frame, truth))
+            if stamps is not None:
+                stamps[1][k] = sent_ns
+                stamps[2][k] = now_ns()
             if k % BEACON_PERIODS == BEACON_PERIODS - 1:
                 send_heartbeat(link, "plant", NodeState.ACTIVE, self.index)
             steps = k + 1
@@ -244,6 +258,9 @@ class _Stop:
             msg, rx_ns = got
             self._take(msg, rx_ns)
             if isinstance(msg, BrakeCommand) and msg.step == k:
+                if self.trace is not None:
+                    self.trace.points["command_taken"][k] = time.monotonic_ns()
+                    self.trace.points["command_rx"][k] = rx_ns
                 return
             if (
                 isinstance(msg, Heartbeat)
