@@ -31,6 +31,7 @@ to the same float.
 
 from __future__ import annotations
 
+import operator
 import struct
 import typing
 from collections.abc import Iterable, Sequence
@@ -290,6 +291,22 @@ def _check_mapping() -> None:
 
 _check_mapping()
 _BOOLS = {cls: _bool_fields(cls) for cls in MESSAGE_FRAMES}
+
+
+def _getter(cls: type, layout: FrameLayout) -> tuple[Any, tuple[int, ...]]:
+    """The frame's signal values of a message in one call, and the positions of its booleans."""
+    names = layout.signal_names
+    get = operator.attrgetter(*names) if len(names) > 1 else lambda m: (getattr(m, names[0]),)
+    return get, tuple(i for i, n in enumerate(names) if n in _BOOLS[cls])
+
+
+#: (message type, frame name) -> (getter of the frame's values, positions of booleans)
+_GETTERS = {
+    (cls, name): _getter(cls, LAYOUTS[name])
+    for cls, names in MESSAGE_FRAMES.items()
+    if cls is not EncoderEdge
+    for name in names
+}
 _FRAME_MESSAGE = {name: cls for cls, names in MESSAGE_FRAMES.items() for name in names}
 
 
@@ -362,13 +379,13 @@ class FrameEncoder:
             names = MESSAGE_FRAMES.get(cls, ())
             if not names:
                 raise ValueError(f"{cls.__name__} is not a message type carried by the links")
-        bools = _BOOLS[cls]
         out = []
         for name in names:
             layout = LAYOUTS[name]
-            values = [
-                int(getattr(msg, n)) if n in bools else getattr(msg, n) for n in layout.signal_names
-            ]
+            get, bools = _GETTERS[cls, name]
+            values = list(get(msg))
+            for j in bools:
+                values[j] = int(values[j])
             out.append(self._frame(layout, values))
         return out
 
@@ -415,6 +432,7 @@ class FrameDecoder:
         }
         self._checks: dict[int, AliveCounterCheck] = {i: AliveCounterCheck() for i in self._layouts}
         self._pending: dict[str, list[float | int]] = {}  # first part of split messages
+        self._builders = _BUILDERS
 
     def reset(self) -> None:
         for check in self._checks.values():
@@ -481,7 +499,7 @@ class FrameDecoder:
             return [Heartbeat(node=node, state=values[0], step=values[1])]
         parts = _SPLIT_MESSAGES.get(cls)
         if parts is None:
-            return [self._build(cls, (layout,), (values,))]
+            return [self._builders[cls](values)]
         first, second = LAYOUTS[parts[0]], LAYOUTS[parts[1]]
         if name == first.name:
             self._pending[name] = values
@@ -489,19 +507,39 @@ class FrameDecoder:
         head = self._pending.pop(first.name, None)
         if head is None or not _parts_match(first, head, second, values):
             return []
-        return [self._build(cls, (first, second), (head, values))]
+        return [self._builders[cls](head + values)]
 
-    @staticmethod
-    def _build(
-        cls: type, layouts: Sequence[FrameLayout], parts: Sequence[list[float | int]]
-    ) -> Message:
-        kwargs: dict[str, Any] = {}
-        for layout, values in zip(layouts, parts, strict=True):
-            kwargs.update(zip(layout.signal_names, values, strict=True))
-        kwargs.pop("step_lo", None)
-        for name in _BOOLS[cls]:
-            kwargs[name] = bool(kwargs[name])
-        return cls(**kwargs)
+
+class _Builder:
+    """One message type from the values of its frames, in their order (fields by position).
+
+    The field of each position is found once, here, not per frame: a frame's value per
+    dataclass field (a later frame's where both carry it, ``step``), booleans as ``bool``.
+    """
+
+    __slots__ = ("_bools", "_cls", "_positions")
+
+    def __init__(self, cls: type, layouts: Sequence[FrameLayout]) -> None:
+        names = [n for layout in layouts for n in layout.signal_names]
+        last = {n: i for i, n in enumerate(names)}
+        field_names = [f.name for f in fields(cls)]
+        self._cls = cls
+        self._positions = tuple(last[f] for f in field_names)
+        self._bools = tuple(j for j, f in enumerate(field_names) if f in _BOOLS[cls])
+
+    def __call__(self, values: list[float | int]) -> Message:
+        args = [values[i] for i in self._positions]
+        for j in self._bools:
+            args[j] = bool(args[j])
+        return self._cls(*args)
+
+
+#: message type -> its builder (the types decoded from their DBC signals alone)
+_BUILDERS = {
+    cls: _Builder(cls, [LAYOUTS[n] for n in names])
+    for cls, names in MESSAGE_FRAMES.items()
+    if cls not in (EncoderEdge, Heartbeat)
+}
 
 
 def _parts_match(
