@@ -12,7 +12,9 @@ In one run, with the same 8-byte payload (an encoded EncoderEdge frame) at each 
 A sender process paces the messages on deadlines; a receiver process stamps each one with
 ``time.monotonic_ns`` — CLOCK_MONOTONIC is one clock for every process on Linux — so the
 latency is receive time minus send time of the same sequence number. Then the CAN bus load
-of the frame schedule (DESIGN §4) at 500 kbit/s and 1 Mbit/s for a given edge rate.
+of the frame schedule (DESIGN §4) at 500 kbit/s and 1 Mbit/s for a given edge rate, and, with
+``round_trip_periods``, the lockstep round trip over each link hop by hop
+(:mod:`hil_bench.bench.round_trip`: plant → echo ECU → plant, nobody computing).
 
 ``python -m hil_bench.bench.links --duration 2`` (or ``hil-bench bench links``) prints it.
 """
@@ -356,6 +358,7 @@ def run_links_bench(
     edge_rate_hz: float = 3000.0,
     control_rate_hz: float = 1000.0,
     rounds: int = 2,
+    round_trip_periods: int = 2000,
 ) -> dict[str, Any]:
     """Measure every path at every rate for ``duration_s`` in total, in ``rounds`` rounds
     that alternate the paths (so that they share the machine's background load), then the
@@ -376,7 +379,12 @@ def run_links_bench(
             for path in measured:
                 per_path[path].append(_measure(path, rate, duration_s / rounds))
         rows += [_summarise(path, rate, per_path[path]) for path in measured]
+    from hil_bench.bench.round_trip import measure_round_trip
+
+    kinds = [k for k in ("zenoh", "can") if any(k in p for p in measured)]
+    round_trips = [measure_round_trip(k, round_trip_periods) for k in kinds if round_trip_periods]
     return {
+        "round_trip": round_trips,
         "duration_s": duration_s,
         "rounds": rounds,
         "payload_bytes": 8,
@@ -418,6 +426,10 @@ def format_result(result: dict[str, Any]) -> str:
             f"{r['schedule']:<30}{r['bitrate']:>10}{data:>11}{r['frames_per_s']:>10.0f}"
             f"{r['load_worst']:>8.1%}{r['load_unstuffed']:>8.1%}"
         )
+    if result.get("round_trip"):
+        from hil_bench.bench.round_trip import format_round_trip
+
+        lines += ["", format_round_trip(result["round_trip"])]
     return "\n".join(lines)
 
 
@@ -428,6 +440,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paths", nargs="+", default=list(PATHS), choices=PATHS)
     parser.add_argument("--edge-rate", type=float, default=3000.0)
     parser.add_argument("--rounds", type=int, default=2, help="rounds alternating the paths")
+    parser.add_argument(
+        "--round-trip-periods", type=int, default=2000, help="lockstep round trip (0: skip)"
+    )
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     result = run_links_bench(
@@ -436,6 +451,7 @@ def main(argv: list[str] | None = None) -> int:
         tuple(args.paths),
         edge_rate_hz=args.edge_rate,
         rounds=args.rounds,
+        round_trip_periods=args.round_trip_periods,
     )
     print(json.dumps(result, indent=2) if args.json else format_result(result))
     return 0

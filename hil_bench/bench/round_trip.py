@@ -142,28 +142,25 @@ def measure_round_trip(kind: str, periods: int = 2000) -> dict[str, Any]:
     instants = np.column_stack([p[:, 0], e[:, 0], e[:, 1], e[:, 2], p[:, 1], p[:, 2]])[ok]
     hops_us = np.diff(instants, axis=1) * 1e-3
     total_us = (instants[:, -1] - instants[:, 0]) * 1e-3
-    rows = [
-        {
-            "hop": hop,
-            "p50_us": float(np.percentile(col, 50)),
-            "p99_us": float(np.percentile(col, 99)),
-        }
-        for hop, col in zip(HOPS, hops_us.T, strict=True)
-    ]
-    rows.append(
-        {
-            "hop": "round trip",
-            "p50_us": float(np.percentile(total_us, 50)),
-            "p99_us": float(np.percentile(total_us, 99)),
-        }
-    )
-    return {"link": kind, "periods": int(ok.sum()), "answered": int(ok.sum()), "hops": rows}
+    rows = [_row(hop, col) for hop, col in zip(HOPS, hops_us.T, strict=True)]
+    rows.append(_row("round trip", total_us))
+    return {"link": kind, "periods": periods, "answered": int(ok.sum()), "hops": rows}
+
+
+def _row(hop: str, samples_us: np.ndarray) -> dict[str, Any]:
+    return {
+        "hop": hop,
+        "p50_us": float(np.percentile(samples_us, 50)),
+        "p99_us": float(np.percentile(samples_us, 99)),
+        "mean_us": float(samples_us.mean()),
+    }
 
 
 def format_round_trip(results: list[dict[str, Any]]) -> str:
     lines = ["lockstep round trip (plant → echo ECU → plant, nobody computing), µs:"]
     for r in results:
-        lines.append(f"  {r['link']} ({r['periods']} periods){'p50':>29}{'p99':>8}")
+        head = f"  {r['link']} ({r['answered']} of {r['periods']} periods answered)"
+        lines.append(f"{head:<44}{'p50':>8}{'p99':>8}")
         for h in r["hops"]:
             lines.append(f"    {h['hop']:<40}{h['p50_us']:>8.1f}{h['p99_us']:>8.1f}")
     return "\n".join(lines)

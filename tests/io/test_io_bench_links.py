@@ -21,7 +21,9 @@ def _check_rows(rows, rate_hz, duration_s):
 
 
 def test_zenoh_paths_raw_and_link():
-    result = run_links_bench(0.3, (500.0,), ("raw zenoh", "link zenoh"), rounds=1)
+    result = run_links_bench(
+        0.3, (500.0,), ("raw zenoh", "link zenoh"), rounds=1, round_trip_periods=0
+    )
     rows = result["latency"]
     assert [r["path"] for r in rows] == ["raw zenoh", "link zenoh"]
     _check_rows(rows, 500.0, 0.3)
@@ -33,7 +35,7 @@ def test_zenoh_paths_raw_and_link():
 
 @needs_multicast
 def test_udp_multicast_paths_raw_and_link():
-    result = run_links_bench(0.4, (500.0,), ("raw can", "link can"), rounds=2)
+    result = run_links_bench(0.4, (500.0,), ("raw can", "link can"), rounds=2, round_trip_periods=0)
     assert result["msgpack"] in ("C extension", "pure Python") and not result["skipped"]
     _check_rows(result["latency"], 500.0, 0.4)
 
