@@ -2,7 +2,8 @@
 
 Shaped like python-can's ``BusABC``: the public methods live here, once — message encoding,
 E2E protection and checks, the accounting of :class:`~hil_bench.io.stats.LinkStats`,
-recording, and the transmit filter through which faults are injected — and a transport
+recording, the transmit filter through which faults are injected and the receive filter
+between the transport and the decoder (SecOC verification) — and a transport
 implements only the private hooks ``_open``, ``_close``, ``_send_bytes`` and ``_recv_bytes``,
 which move frame bytes, and ``_check_config`` for its own settings.
 
@@ -73,6 +74,13 @@ _OPEN_LOCK = threading.Lock()
 
 #: Transmit filter: frames about to go on the wire -> the frames that do (fault injection).
 TxFilter = Callable[[list[Frame]], Iterable[tuple[int, bytes]]]
+#: Receive filter: one frame from the transport -> the frames to decode in its place (none,
+#: one, several: e.g. a SecOC receiver that holds a frame until its MAC has come), or None to
+#: decode it as it is (the fast path for frames the filter has no business with).
+RxFilter = Callable[[Frame], "list[Frame] | None"]
+#: Frames a receive call takes past its timeout while the receive filter consumes them (a
+#: frame that completes one already there is taken at once; a flood of rejected ones ends it).
+MAX_LATE_FRAMES = 64
 
 
 class LinkConfigError(InputError):
@@ -166,6 +174,8 @@ class Link(ABC):
         self._pending: deque[tuple[Any, int]] = deque()
         self.recorder = recorder
         self.tx_filter: TxFilter | None = None
+        self.rx_filter: RxFilter | None = None
+        self._rx_ready: deque[tuple[int, bytes, int]] = deque()  # what the rx filter gave
         self._opened_ns: int | None = None
         self._closed_ns: int | None = None
 
@@ -322,7 +332,7 @@ class Link(ABC):
         stats = self._stats
         timing = self.timing
         while True:
-            got = self._recv_bytes(max(deadline - time.monotonic(), 0.0))
+            got = self._recv_frame(max(deadline - time.monotonic(), 0.0))
             if got is None:
                 return None
             frame_id, data, rx_ns = got
@@ -343,6 +353,33 @@ class Link(ABC):
                 for extra in msgs[1:]:
                     self._pending.append((extra, rx_ns))
                 return msgs[0], rx_ns
+
+    def _recv_frame(self, timeout_s: float) -> tuple[int, bytes, int] | None:
+        """The transport's next frame, through the receive filter when one is set."""
+        rx_filter = self.rx_filter
+        if rx_filter is None:
+            return self._recv_bytes(timeout_s)
+        ready = self._rx_ready
+        if ready:
+            return ready.popleft()
+        deadline = time.monotonic() + timeout_s
+        late = 0  # frames taken after the deadline: what has arrived, but not a flood for ever
+        while late < MAX_LATE_FRAMES:
+            left = deadline - time.monotonic()
+            late += left <= 0.0
+            got = self._recv_bytes(max(left, 0.0))
+            if got is None:
+                return None
+            frame_id, data, rx_ns = got
+            if frame_id < 0:
+                return got
+            out = rx_filter(Frame(frame_id, data))
+            if out is None:
+                return got
+            ready.extend((f.frame_id, f.data, rx_ns) for f in out)
+            if ready:
+                return ready.popleft()
+        return None
 
     @property
     def stats(self) -> LinkStats:

@@ -10,16 +10,11 @@ puts them on one, for the plant and the ECU nodes and for the inproc links of ``
   its :data:`STATUS_FRAME` report when its counts changed. What a stage adds is not counted in
   the link's ``sent`` (the application did not send it) — the same holds on receipt — so the
   link's frame accounting stays that of the authentic frames; its bus time is counted.
-- **receive side**: :func:`intercept_receive` puts a handler between the transport and the
-  link's E2E decoder. The plant's handler is the SecuredReceiver: a secured frame reaches the
-  decoder only once verified; a rejected one never does — to the plant it is simply missing,
-  so its watchdog applies (stale command → safe pressure). The ECU's handler takes the plant's
-  report out of the stream.
-
-Why the receive side wraps the transport hook rather than adding a hook to ``Link``: the link
-module is shared by every transport and edited by other work; a receive filter there
-(``Link.rx_filter``, symmetric to ``tx_filter``) would be the natural home and is the
-suggested follow-up — the handler below is exactly what it would call.
+- **receive side**: the link's receive filter (``Link.rx_filter``, symmetric to ``tx_filter``)
+  sits between the transport and the link's E2E decoder. The plant's filter is the
+  SecuredReceiver: a secured frame reaches the decoder only once verified; a rejected one never
+  does — to the plant it is simply missing, so its watchdog applies (stale command → safe
+  pressure). The ECU's filter takes the plant's report out of the stream.
 
 The plant's report to the ECU (:data:`STATUS_FRAME`, ``SecurityStatus`` in the DBC): the
 rejections of this stop by reason, sent with the next sensor frames whenever a count changed
@@ -31,8 +26,6 @@ when there is something to report.
 
 from __future__ import annotations
 
-import time
-from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -54,9 +47,6 @@ STATUS_FRAME = "SecurityStatus"
 #: Frames each node publishes / subscribes to besides its role's, when authenticating.
 PUBLISH = {"plant": (STATUS_FRAME,), "ecu": ("BrakeCommandMac", "HeartbeatEcuMac")}
 SUBSCRIBE = {"plant": ("BrakeCommandMac", "HeartbeatEcuMac"), "ecu": (STATUS_FRAME,)}
-#: Frames a receive call takes past its deadline when the handler consumes them (a PDU that
-#: completes a frame already there is taken at once; a flood of rejected frames ends the call).
-MAX_LATE_FRAMES = 64
 #: Saturation of the status frame's 16-bit counts.
 _STATUS_MAX = 0xFFFF
 
@@ -78,40 +68,6 @@ class TxChain:
         for stage in self.stages:
             frames = list(stage(frames))
         return frames
-
-
-def intercept_receive(link: Any, handle: Callable[[Frame], list[Frame] | None]) -> None:
-    """Run every frame the transport delivers through ``handle`` before the link decodes it.
-
-    ``handle`` returns the frames to pass on (none, one, several), or None to pass the frame
-    as it is (the fast path for frames it has no business with).
-    """
-    inner = link._recv_bytes
-    ready: deque[tuple[int, bytes, int]] = deque()
-
-    def recv_bytes(timeout_s: float) -> tuple[int, bytes, int] | None:
-        if ready:
-            return ready.popleft()
-        deadline = time.monotonic() + max(timeout_s, 0.0)
-        late = 0  # frames taken after the deadline: what has arrived, but not a flood for ever
-        while late < MAX_LATE_FRAMES:
-            left = deadline - time.monotonic()
-            late += left <= 0.0
-            got = inner(max(left, 0.0))
-            if got is None:
-                return None
-            frame_id, data, rx_ns = got
-            if frame_id < 0:
-                return got
-            out = handle(Frame(frame_id, data))
-            if out is None:
-                return got
-            ready.extend((f.frame_id, f.data, rx_ns) for f in out)
-            if ready:
-                return ready.popleft()
-        return None
-
-    link._recv_bytes = recv_bytes
 
 
 def _account_wire(link: Any, frames: Sequence[Frame]) -> None:
@@ -170,7 +126,7 @@ class PlantSecurity:
 
         self._status_id = LAYOUTS[STATUS_FRAME].frame_id
         self._link = link
-        intercept_receive(link, self._receive)
+        link.rx_filter = self._receive
 
     def _receive(self, frame: Frame) -> list[Frame] | None:
         if frame.frame_id in SECURED_FRAMES or frame.frame_id in CRYPTO_IDS:
@@ -268,7 +224,7 @@ class EcuSecurity:
 
         self._status_id = LAYOUTS[STATUS_FRAME].frame_id
         self._link = link
-        intercept_receive(link, self._receive)
+        link.rx_filter = self._receive
 
     def _receive(self, frame: Frame) -> list[Frame] | None:
         if frame.frame_id != self._status_id:

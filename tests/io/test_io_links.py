@@ -114,6 +114,37 @@ def test_injected_faults_are_counted(kind):
     assert (s.received, s.lost, s.duplicates, s.corrupt, s.reordered) == (10, 2, 1, 1, 1)
 
 
+@pytest.mark.parametrize("kind", ["inproc", "can"])
+def test_receive_filter_sits_between_transport_and_decoder(kind):
+    """``rx_filter``: a frame it holds comes out with the next one, one it drops never reaches
+    the decoder (to the E2E check it is lost), None passes the frame as it is."""
+    cfg = _configs(kind)
+    with (
+        open_link(kind, cfg, publish=[EncoderEdge]) as tx,
+        open_link(kind, cfg, subscribe=[EncoderEdge]) as rx,
+    ):
+        held = []
+
+        def receive(frame):
+            count = LAYOUTS["EncoderEdge"].unpack(frame.data)[1][0]
+            if count == 2:
+                held.append(frame)  # held until the next frame
+                return []
+            if count == 3:
+                return [*held, frame]
+            if count == 5:
+                return []  # rejected
+            return None
+
+        rx.rx_filter = receive
+        for k in range(8):
+            tx.send(EncoderEdge(t_ticks=k, count=k))
+        got = _drain(rx)
+        s = rx.stats
+    assert [e.count for e in got] == [0, 1, 2, 3, 4, 6, 7]
+    assert (s.received, s.lost, s.corrupt) == (7, 1, 0)
+
+
 def test_recv_timeout_is_bounded_and_poll_does_not_block():
     with open_link("inproc", _configs("inproc"), subscribe=[EncoderEdge]) as rx:
         t0 = time.monotonic()
