@@ -26,6 +26,7 @@ from typing import Any
 from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
+from hil_bench.runner import node_process
 from hil_bench.runner.assemble import Assembly
 from hil_bench.runner.hop_trace import HopTrace
 from hil_bench.runner.link_setup import (
@@ -165,7 +166,9 @@ class _Stop:
     def run(self, run_dir: Any) -> dict[str, Any]:
         wall0 = time.perf_counter()
         cpu0 = time.process_time()
-        clock = PeriodClock(self.period_s) if self.mode == "realtime" else None
+        clock = None
+        if self.mode == "realtime":
+            clock = PeriodClock(self.period_s, spin_s=node_process.spin_s())
         if clock is not None:
             write_clock(run_dir, clock.t0_ns)
         steps = self._loop(clock)
@@ -288,6 +291,7 @@ class _Stop:
             "realtime_factor": sim_s / wall_s if wall_s > 0 else None,
             "loop_lateness_ms": percentiles_ms(clock.lateness_ns if clock else []),
             "deadline_misses": clock.misses() if clock else None,
+            "scheduler": node_process.describe(),
             "command_round_trip_ms": percentiles_ms(self.round_trip_ns),
             "lockstep_timeouts": self.lockstep_timeouts,
             "lockstep_skipped": self.lockstep_skipped,

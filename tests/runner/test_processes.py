@@ -8,6 +8,7 @@ over when the ECU falls silent. Run inside ``scripts/isolated`` (a fresh network
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -128,6 +129,7 @@ def test_replay_bad_input_exits_2(tmp_path, scenarios_dir, capsys):
     assert ".blf" in capsys.readouterr().err
 
 
+@pytest.mark.serial
 def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
     out = tmp_path / "rt"
     main(
@@ -143,13 +145,32 @@ def test_realtime_over_zenoh_reports_timing(tmp_path, scenarios_dir):
             *SHORT,
         ]
     )
-    timing = json.loads((out / "summary.json").read_text())["timing"]
+    summary = json.loads((out / "summary.json").read_text())
+    timing = summary["timing"]
     assert timing["realtime_factor"] > 0  # how close to 1: `hil-bench bench closed-loop`
+    # the loop at transport.priority's SCHED_FIFO 50 where the machine allows it (node_process.py)
+    permitted = (
+        subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))",
+            ]
+        ).returncode
+        == 0
+    )
+    cpus = sorted(os.sched_getaffinity(0))
+    for node, cpu in (("plant", cpus[-1]), ("ecu", cpus[-2] if len(cpus) > 1 else None)):
+        expected = (
+            "other" if not permitted else "fifo 50" + (f" cpu {cpu}" if len(cpus) > 1 else "")
+        )
+        assert summary["nodes"][node]["scheduler"] == expected
     for key in ("loop_lateness_ms", "event_latency_ms", "command_round_trip_ms"):
         assert timing[key]["p50"] is not None and timing[key]["max"] >= timing[key]["p50"]
     assert timing["deadline_misses"] is not None
 
 
+@pytest.mark.serial
 @pytest.mark.multicast
 def test_plant_watchdog_takes_over_from_a_silenced_ecu(tmp_path, scenarios_dir):
     """Realtime plant + ECU over CAN; the ECU is killed mid-stop: safe pressure, flagged."""
@@ -237,12 +258,15 @@ def test_services_as_plain_processes_through_a_router(tmp_path, scenarios_dir, i
     assert json.loads((out / "summary.json").read_text())["transport"]["lost"] == 0
 
 
+@pytest.mark.serial
 def test_ecu_restart_fault_in_a_realtime_run(tmp_path, scenarios_dir):
     """process_restart: the supervisor kills the ECU mid-stop; the plant's watchdog holds the safe
     pressure, the new ECU joins the stop in progress and detects the restart."""
     out = tmp_path / "restart"
+    # 8 s: the new ECU has 7 s to start (its imports, at normal priority, took over 4 s on a
+    # machine loaded by other sessions) while the realtime plant holds its schedule
     main(["run", str(scenarios_dir / "faults_ecu_restart.yaml"), "--out", str(out),
-          "--quiet", "--isolate", "--set", "duration_s=3.0"])  # fmt: skip
+          "--quiet", "--isolate", "--set", "duration_s=8"])  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     (fault,) = summary["faults"]
     assert fault["kind"] == "process_restart"
