@@ -60,12 +60,13 @@ def _echo(kind: str, port: int, periods: int, ready: Any, out: Any) -> None:
         deadline = time.monotonic() + _TIMEOUT_S
         done = 0
         while done < periods and time.monotonic() < deadline:
-            if done == 0:  # until the first period: here I am
-                link.send(Heartbeat("ecu", int(NodeState.ACTIVE), 0))
             got = link.recv_timed(0.02 if done == 0 else 0.1)
             if got is None:
                 continue
             msg, rx_ns = got
+            if isinstance(msg, Heartbeat) and msg.node == "plant":
+                link.send(Heartbeat("ecu", int(NodeState.ACTIVE), 0))  # I hear you
+                continue
             if not isinstance(msg, PeriodEnd):
                 continue
             taken = time.monotonic_ns()
@@ -84,7 +85,7 @@ def _echo(kind: str, port: int, periods: int, ready: Any, out: Any) -> None:
 def _plant(kind: str, port: int, periods: int, ready: Any, out: Any) -> None:
     """The plant side: the real plant's frames, one period at a time, waiting for each answer."""
     from hil_bench.bench.closed_loop import SCENARIO
-    from hil_bench.io.heartbeat import Heartbeat
+    from hil_bench.io.heartbeat import Heartbeat, NodeState
     from hil_bench.io.link import open_link
     from hil_bench.messages import BrakeCommand
     from hil_bench.runner.assemble import Assembly
@@ -96,8 +97,9 @@ def _plant(kind: str, port: int, periods: int, ready: Any, out: Any) -> None:
     ready.wait(_TIMEOUT_S)
     with open_link(kind, _link_config(kind, "plant", port), role="plant") as link:
         deadline = time.monotonic() + _TIMEOUT_S
-        while time.monotonic() < deadline:  # the echo's heartbeat: it hears us too
-            got = link.recv(0.1)
+        while time.monotonic() < deadline:  # the echo answers our heartbeat: it hears us
+            link.send(Heartbeat("plant", int(NodeState.ACTIVE), 0))
+            got = link.recv(0.02)
             if isinstance(got, Heartbeat) and got.node == "ecu":
                 break
         time.sleep(0.1)
