@@ -55,7 +55,16 @@ def sleeping_loop_floor(periods: int, period_s: float = 1e-3) -> dict[str, Any]:
 
 
 def floors(periods: int) -> dict[str, Any]:
-    return {"sleep": sleeping_loop_floor(periods), "spin": bare_loop_floor(periods)}
+    """The bare loops at normal priority, and the sleeping one at the realtime plant's own
+    scheduling (``sleep_fifo``: SCHED_FIFO at the default ``transport.priority``, no spin; only
+    where the machine grants it) — the floor to compare a realtime run against."""
+    from hil_bench.runner import node_process
+
+    result = {"sleep": sleeping_loop_floor(periods), "spin": bare_loop_floor(periods)}
+    with node_process.realtime_thread() as granted:
+        if granted:
+            result["sleep_fifo"] = sleeping_loop_floor(periods)
+    return result
 
 
 def _run(transport: str, mode: str, out: Path) -> dict[str, Any]:

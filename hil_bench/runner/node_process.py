@@ -33,9 +33,11 @@ cycles made during a stop are still collected.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
 import sys
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -89,3 +91,23 @@ def freeze_startup() -> None:
     docstring); call when the imports and the set-up are done, before the first stop."""
     gc.collect()
     gc.freeze()
+
+
+#: ``transport.priority``'s default (hil_bench/scenario/schema.py)
+LOOP_PRIORITY = 50
+
+
+@contextlib.contextmanager
+def realtime_thread(priority: int = LOOP_PRIORITY) -> Iterator[bool]:
+    """The calling thread at SCHED_FIFO ``priority`` inside the block (whether granted), and
+    back to its own scheduling after: for benchmarks that measure what a loop node gets."""
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError:
+        yield False
+        return
+    try:
+        yield True
+    finally:
+        os.sched_setscheduler(0, policy, param)

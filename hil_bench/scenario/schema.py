@@ -583,7 +583,7 @@ class Transport(Section):
         json_schema_extra={"default": "`fast` (inproc), `lockstep` (zenoh, can)"},
     )
     priority: Int = Field(
-        default=50,
+        default=50,  # node_process.LOOP_PRIORITY
         ge=0,
         le=99,
         description="realtime mode: the plant's and the ECU's Linux SCHED_FIFO priority (the "

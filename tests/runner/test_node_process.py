@@ -88,3 +88,14 @@ def test_start_up_objects_leave_the_collector_and_later_cycles_are_still_collect
     assert got["tracked"] > 50_000 and got["frozen"] > 0.9 * got["tracked"]
     assert got["left"] < 1_000
     assert got["collected"] >= 2  # the two objects of the cycle made after the freeze
+
+
+def test_a_benchmark_thread_takes_the_loop_priority_and_gives_it_back():
+    from hil_bench.runner import node_process
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    with node_process.realtime_thread() as granted:
+        inside = os.sched_getscheduler(0)
+        assert granted == _fifo_permitted()
+        assert inside == (os.SCHED_FIFO if granted else before[0])
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
