@@ -216,6 +216,7 @@ def test_table_has_the_road_and_says_why_a_kind_was_not_detected() -> None:
 
 
 @pytest.mark.network
+@pytest.mark.serial  # its Zenoh lockstep base run left no summary once beside other tests
 @pytest.mark.parametrize("mode", ["zenoh", pytest.param("can", marks=pytest.mark.multicast)])
 def test_lockstep_rows_match_fast_mode(tmp_path: Path, mode: str) -> None:
     """In lockstep the bench reads the run folder (three processes): truth, estimates and edges

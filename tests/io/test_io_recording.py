@@ -111,6 +111,7 @@ def test_cantools_decodes_our_frames_from_a_candump_log(tmp_path):
 
 
 @needs_multicast
+@pytest.mark.serial  # beside other tests the logger twice took over 20 s to stop on SIGINT
 def test_python_can_logger_records_our_udp_multicast_traffic(tmp_path, udp_ports):
     """The documented third-party command records a run that our reader reproduces."""
     path = tmp_path / "bus.blf"
