@@ -110,8 +110,13 @@ def test_cantools_decodes_our_frames_from_a_candump_log(tmp_path):
     assert f"count: {edge.count}, t_ticks: {edge.t_ticks} tick" in out
 
 
+def _ctrl_c_as_at_a_terminal() -> None:
+    """In the child before exec: Ctrl-C (SIGINT) stops the tool as at a terminal. A job a
+    non-interactive shell starts with ``&`` ignores SIGINT, and a child inherits that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @needs_multicast
-@pytest.mark.serial  # beside other tests the logger twice took over 20 s to stop on SIGINT
 def test_python_can_logger_records_our_udp_multicast_traffic(tmp_path, udp_ports):
     """The documented third-party command records a run that our reader reproduces."""
     path = tmp_path / "bus.blf"
@@ -134,6 +139,7 @@ def test_python_can_logger_records_our_udp_multicast_traffic(tmp_path, udp_ports
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=_ctrl_c_as_at_a_terminal,
     )
     try:
         line = logger.stdout.readline()  # "Connected to UdpMulticastBus: ..."

@@ -65,6 +65,12 @@ def wait_until(predicate, timeout_s: float = 15.0) -> None:
         time.sleep(0.05)
 
 
+def _ctrl_c_as_at_a_terminal() -> None:
+    """In the child before exec: Ctrl-C (SIGINT) stops the tool as at a terminal. A job a
+    non-interactive shell starts with ``&`` ignores SIGINT, and a child inherits that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def rerun_saver(args: list[str], rrd: Path) -> Iterator[subprocess.Popen[bytes]]:
     """A `rerun` process that saves every message it receives to ``rrd``; SIGINT ends it."""
@@ -74,6 +80,7 @@ def rerun_saver(args: list[str], rrd: Path) -> Iterator[subprocess.Popen[bytes]]
         stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        preexec_fn=_ctrl_c_as_at_a_terminal,
     )
     try:
         yield proc
