@@ -305,14 +305,15 @@ class ZenohLink(Link):
             self._stop_ticks.set()
             ticker.join()
             self._ticker = None
-        if getattr(self, "_wake", None) is not None:
-            self._wake.undeclare()  # type: ignore[union-attr]
-            self._wake = None
+        # The wake publisher is left to session.close(): a callback's put may still be in flight
+        # on it, and an undeclare beside that put aborts the process (PyO3 "Already borrowed",
+        # SIGABRT: a Zenoh lockstep ECU died so at close). New callbacks see no publisher.
+        self._wake = None
+        for sub in getattr(self, "_subscribers", ()):
+            sub.undeclare()
         if getattr(self, "_channel", None) is not None:
             self._channel.undeclare()  # type: ignore[union-attr]
             self._channel = None
-        for sub in getattr(self, "_subscribers", ()):
-            sub.undeclare()
         for pub in getattr(self, "_publishers", {}).values():
             pub.undeclare()
         self._subscribers = []
