@@ -71,9 +71,8 @@ def test_a_monitor_starved_through_the_stop_still_writes_it_and_exits(tmp_path, 
     summary = json.loads((out / "summary.json").read_text())
     observation = summary["observation"]
     assert observation["live_truth_dropped"] > 0  # the starved live path did drop
-    # every row from the records; in realtime the ECU's last step may fall either side of the
-    # plant's end (the same as with a monitor that is not starved)
+    # every row from the records: each period the plant ran, each step the ECU ran
     assert observation["truth_rows"] == observation["periods"]
-    assert abs(observation["ecu_rows"] - observation["periods"]) <= 1
+    assert observation["ecu_rows"] == summary["nodes"]["ecu"]["steps"]
     assert observation["rows_from_live"] == {"truth": 0, "ecu": 0}
     assert summary["stop"]["efficiency"] is not None
