@@ -112,9 +112,12 @@ def record(scenario_path: Path = SCENARIO, overrides: list[str] | None = None) -
 
 
 def _fresh_ecu(scenario: Any) -> Ecu:
+    from hil_bench.estimators import jit
     from hil_bench.runner.assemble import build_ecu
 
-    return build_ecu(scenario)
+    ecu = build_ecu(scenario)
+    jit.warm_up()  # its kernels' machine code loaded before the first timed period
+    return ecu
 
 
 def _check(period: RecordedPeriod, command_bar: float, k: int) -> None:

@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hil_bench.estimators import xbs_kernels
+from hil_bench.estimators import jit, xbs_kernels
 from hil_bench.estimators.excitation import ExcitationMonitor, ExcitationParams
 
 REPO = Path(__file__).resolve().parents[2]
@@ -91,6 +91,7 @@ def _time_observer(observer: Any, calls: list, repeats: int) -> tuple[float, flo
     """Median over repeats of mean µs per step; mean sub-steps per step."""
     per_step = []
     substeps = 0
+    jit.warm_up()  # the kernels' machine code loaded outside the timed steps
     for _ in range(repeats):
         observer.reset()
         substeps = 0

@@ -16,6 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hil_bench.cli.run import load_node_plan, parse_rerun
+    from hil_bench.estimators import jit
     from hil_bench.monitor.report import format_summary
     from hil_bench.runner import node_process
     from hil_bench.runner.monitor_node import MonitorNode
@@ -24,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     plan = load_node_plan(args)
     mode, url = parse_rerun(args.rerun)
     rerun = open_rerun(mode, plan.run_dir(0), url, plan.scenario(0).name)
+    jit.warm_up()  # the observers it runs on the true z1
     node_process.freeze_startup()
     try:
         summaries = MonitorNode(plan, rerun).run()

@@ -68,6 +68,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from hil_bench.estimators.jit import at_warm_up
+
 #: States 0–3: angle, speed, tyre term g = −R F_x / I, XBS z2; then the code wheel's angle
 #: error: (sin, cos) coefficients of harmonics 1..M, and with both edges the duty-cycle shift.
 THETA, OMEGA, TYRE, XBS = range(4)
@@ -485,22 +487,17 @@ def advance_kernel(
 
 # -- step object ---------------------------------------------------------------------------
 
-_warm = False
 
-
-def warm_up() -> None:
-    """Load (or compile) the kernel now, not at the first edge: with a warm cache this costs
-    ≈ 1 s once per process, which inside a real-time control loop would be a 1 s stall."""
-    global _warm
-    if _warm:
-        return
+@at_warm_up(compiled=True)
+def _warm_up() -> None:
+    """Both kernels for every state size (:func:`~hil_bench.estimators.jit.warm_up`): with a
+    warm cache ≈ 1 s once per process, a 1 s stall inside a real-time control loop."""
     for n_x in (6, 7, 8, 9):  # the state sizes: 1 or 2 harmonics, with or without duty cycle
         x, p, q = np.zeros(n_x), np.eye(n_x), np.zeros(n_x)
         x[OMEGA] = 10.0
         c = np.array([0.3, 750.0, 0.0, 0.0, 1e-8, 1e-4, 3000.0, (n_x - N_MOTION) // 2, 0.1])
         edge_kernel(x, p, q, c, 1e-3, 0.1, 1.0, 0.0, 0.0, 10.0, 0.0, 0.0)
         advance_kernel(x, p, q, c, 1e-3, 0.2, 1.0, 0.0, 0.0, 10.0, 0.0, 0.0)
-    _warm = True
 
 
 class ModelAidedFilter:
@@ -545,7 +542,6 @@ class ModelAidedFilter:
         self._t_s: float | None = None
         self._xbs_kept: tuple[float, float, float] | None = None  # (t_s, z2, var) at the stop
         self.last_innovation = 0.0  #: the latest edge's innovation over its predicted σ
-        warm_up()
         self.reset()
 
     def reset(self) -> None:

@@ -42,7 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hil_bench.estimators.jit import jit_enabled, kernel
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel
 
 
 class FitMode(Enum):
@@ -322,6 +322,9 @@ def fit_window(ticks: np.ndarray, positions: np.ndarray, head: int, count: int, 
 #: True when :func:`fit_window` is numba-compiled (cached on disk next to this module).
 COMPILED = jit_enabled()
 fit_window = kernel(fit_window)
-if COMPILED:
-    # Load (or compile) the machine code now, at import, not inside the first edge's period.
+
+
+@at_warm_up()
+def _warm_up() -> None:
+    """:func:`fit_window` on a tiny window (:func:`~hil_bench.estimators.jit.warm_up`)."""
     fit_window(np.arange(4, dtype=np.int64), np.arange(4.0), 3, 4, 1, 4, 3, -1.0)

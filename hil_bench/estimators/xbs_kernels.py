@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from hil_bench.estimators.jit import jit_enabled, kernel
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel
 
 # fmt: off
 
@@ -322,12 +322,14 @@ if COMPILED:
     sa_rhs, as_rhs = kernel(sa_rhs), kernel(as_rhs)
     sa_period, as_period = kernel(sa_period), kernel(as_period)
     sa_step, as_step = kernel(sa_step), kernel(as_step)
-    # Load (or compile) the machine code now, at import: the first call would otherwise do
-    # it inside the first control period (≈ 0.3–2 s: a lockstep plant gives up on a
-    # command after 2 s). One period of each kernel on neutral inputs.
-    _x = np.zeros(X_SIZE)
-    _x[X_W2], _x[X_C], _x[X_D], _x[X_SIGMA], _x[X_V_PREV] = 25.0, 40.0, 10.0, 1.0, np.nan
-    _k = np.array([225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40.0, 2.0, 400.0,
-                   0.0, 50.0, 133.0, 150.0, -10.0, -150.0, -10.0, 1e-3])  # fmt: skip
-    sa_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, True)
-    as_step(_x, _k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, False)
+
+
+@at_warm_up()
+def _warm_up() -> None:
+    """One period of each kernel on neutral inputs (:func:`~hil_bench.estimators.jit.warm_up`)."""
+    x = np.zeros(X_SIZE)
+    x[X_W2], x[X_C], x[X_D], x[X_SIGMA], x[X_V_PREV] = 25.0, 40.0, 10.0, 1.0, np.nan
+    k = np.array([225.0, -5e-3, -2e-5, 5e3, 0.0, 5e3, 1.0, 5e3, 0.0, 40.0, 2.0, 400.0,
+                  0.0, 50.0, 133.0, 150.0, -10.0, -150.0, -10.0, 1e-3])  # fmt: skip
+    sa_step(x, k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, True)
+    as_step(x, k, 1.0, True, 0.0, 20.0, 1e-3, 0.0, False)

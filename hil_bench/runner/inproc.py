@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from hil_bench.ecu.inbox import PeriodInbox
+from hil_bench.estimators import jit
 from hil_bench.io.link import open_link
 from hil_bench.messages import BrakeCommand, EcuEstimates, SensorFrame, Truth
 from hil_bench.monitor.monitor import Monitor
@@ -38,6 +39,7 @@ def run_inproc(assembly: Assembly, monitor: Monitor, progress: Progress | None =
     """
     from hil_bench.security.policy import authenticates
 
+    jit.warm_up()  # not inside the first period (a realtime inproc run keeps its deadlines)
     authenticate = authenticates(assembly.scenario)
     if link_fault_filter(assembly.scenario, "sensors") is None and not authenticate:
         return _loop(assembly, monitor, _direct(assembly), progress)

@@ -22,7 +22,7 @@ import numpy as np
 
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.state import ArrayChecked
-from hil_bench.estimators.jit import jit_enabled, kernel
+from hil_bench.estimators.jit import jit_enabled, kernel, python
 
 _NONE = math.nan
 
@@ -60,7 +60,7 @@ class BrakeModel(ArrayChecked):
         return self._s.item(B_CHANGE)
 
     def reset(self) -> None:
-        brake_reset(self._s, self._c)
+        python(brake_reset)(self._s, self._c)  # at construction: no machine code loaded
 
     def sync(self, p_bar: float) -> None:
         brake_sync(self._s, self._c, p_bar)
@@ -176,7 +176,7 @@ class ResidualTrend(ArrayChecked):
         self.reset()
 
     def reset(self) -> None:
-        trend_reset(self._s, self._c)
+        python(trend_reset)(self._s, self._c)  # at construction: no machine code loaded
 
     def step(self, residual_bar: float, model_bar: float, change_bar: float) -> bool:
         """Push this period's residual, model pressure and model change; True: drifting."""

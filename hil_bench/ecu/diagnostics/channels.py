@@ -26,7 +26,7 @@ from hil_bench.ecu.diagnostics.brake_model import (
 )
 from hil_bench.ecu.diagnostics.link import timing_age, timing_stale
 from hil_bench.ecu.diagnostics.sensors import sample_check, sample_reset
-from hil_bench.estimators.jit import jit_enabled, kernel
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel
 from hil_bench.faults.flags import FLAG_BITS as F
 
 #: ``mode`` bits of :func:`sample_channels`: which samples arrived, valid, and the watchdog
@@ -94,27 +94,27 @@ def sample_channels(s: np.ndarray, c: np.ndarray, t_s: float, t_start_s: float, 
 #: True when the kernel is numba-compiled (cached on disk next to this module).
 COMPILED = jit_enabled()
 sample_channels = kernel(sample_channels)
-if COMPILED:
-    # load (or compile) the machine code of every per-sample kernel now, at import, not in
-    # the first control period (a restarted ECU joins a stop in progress)
+
+
+@at_warm_up()
+def _warm_up() -> None:
+    """Every per-sample kernel on neutral inputs (:func:`~hil_bench.estimators.jit.warm_up`):
+    a restarted ECU joins a stop in progress."""
     from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
     from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
     from hil_bench.ecu.diagnostics.link import SampleTiming
     from hil_bench.ecu.diagnostics.sensors import SampleMonitor
     from hil_bench.ecu.diagnostics.state import pack
 
-    def _warm_up() -> None:
-        cfg = DiagnosticsConfig()
-        timing = (1e-6, 1e-3, 5e-3, 2.5e-3)
-        checks = (
-            BrakeModel(cfg, 1e-3), ResidualTrend(cfg, 1e-3, 0.01), SampleTiming(*timing),
-            SampleMonitor(0.01, 0.0, 0.5, 0.0, 150.0, 3000.0, 1e-3, 4), SampleTiming(*timing),
-            SampleMonitor(0.01, 0.0, 0.5, 0.0, 100.0, 15.0, 1e-3, 4),
-        )  # fmt: skip
-        s, c = pack(checks)
-        for mode in (0, PRESSURE_ARRIVED | PRESSURE_VALID | DRUM_ARRIVED | DRUM_VALID | WATCHDOG):
-            for cmd in (math.nan, 10.0):
-                sample_channels(s, c, 1e-3, 0.0, 1000, mode, 1000, 1.0, cmd, 1000, 1.0)
-                sample_channels(s, c, 2e-3, 0.0, 2000, mode, 2000, 1.5, cmd, 2000, 1.5)
-
-    _warm_up()
+    cfg = DiagnosticsConfig()
+    timing = (1e-6, 1e-3, 5e-3, 2.5e-3)
+    checks = (
+        BrakeModel(cfg, 1e-3), ResidualTrend(cfg, 1e-3, 0.01), SampleTiming(*timing),
+        SampleMonitor(0.01, 0.0, 0.5, 0.0, 150.0, 3000.0, 1e-3, 4), SampleTiming(*timing),
+        SampleMonitor(0.01, 0.0, 0.5, 0.0, 100.0, 15.0, 1e-3, 4),
+    )  # fmt: skip
+    s, c = pack(checks)
+    for mode in (0, PRESSURE_ARRIVED | PRESSURE_VALID | DRUM_ARRIVED | DRUM_VALID | WATCHDOG):
+        for cmd in (math.nan, 10.0):
+            sample_channels(s, c, 1e-3, 0.0, 1000, mode, 1000, 1.0, cmd, 1000, 1.0)
+            sample_channels(s, c, 2e-3, 0.0, 2000, mode, 2000, 1.5, cmd, 2000, 1.5)

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from hil_bench.ecu.diagnostics.state import ArrayChecked
-from hil_bench.estimators.jit import jit_enabled, kernel
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, python
 
 _MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
 _FALSE_STUCK = 1e-9  # probability that a healthy noisy sensor repeats itself long enough
@@ -102,7 +102,7 @@ class SampleMonitor(ArrayChecked):
         return int(self._s[S_REPEATS])
 
     def reset(self) -> None:
-        sample_reset(self._s)
+        python(sample_reset)(self._s)  # at construction: no machine code loaded
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""
@@ -198,9 +198,11 @@ COMPILED = jit_enabled()
 _clear_noise = kernel(_clear_noise)
 sample_reset = kernel(sample_reset)
 sample_check = kernel(sample_check)
-if COMPILED:
-    # load (or compile) the machine code now, at import, not inside the first period
-    _s, _c = np.zeros(S_RING + 2), np.zeros(C_SIZE)
-    sample_reset(_s)
-    sample_check(_s, _c, 0.0, 0.0, 0.0)
-    del _s, _c
+
+
+@at_warm_up()
+def _warm_up() -> None:
+    """Both kernels on neutral inputs (:func:`~hil_bench.estimators.jit.warm_up`)."""
+    s, c = np.zeros(S_RING + 2), np.zeros(C_SIZE)
+    sample_reset(s)
+    sample_check(s, c, 0.0, 0.0, 0.0)
