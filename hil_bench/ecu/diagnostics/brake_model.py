@@ -22,7 +22,7 @@ import numpy as np
 
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.state import ArrayChecked
-from hil_bench.estimators.jit import jit_enabled, kernel, python
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, python
 
 _NONE = math.nan
 
@@ -256,3 +256,15 @@ brake_implausible = kernel(brake_implausible)
 _allowance = kernel(_allowance)
 trend_reset = kernel(trend_reset)
 trend_step = kernel(trend_step)
+
+
+@at_warm_up()
+def _warm_up() -> None:
+    """The kernels the classes call, on neutral inputs (:func:`~hil_bench.estimators.jit.warm_up`)."""
+    from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
+
+    cfg = DiagnosticsConfig()
+    model, trend = BrakeModel(cfg, 1e-3), ResidualTrend(cfg, 1e-3, 0.01)
+    model.sync(10.0)
+    model.implausible(10.0, model.step(20.0) or 0.0)
+    trend.step(0.0, 10.0, 0.0)
