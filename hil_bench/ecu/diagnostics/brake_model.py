@@ -260,7 +260,7 @@ trend_step = kernel(trend_step)
 
 @at_warm_up()
 def _warm_up() -> None:
-    """The kernels the classes call, on neutral inputs (:func:`~hil_bench.estimators.jit.warm_up`)."""
+    """The kernels the classes call, on neutral inputs (:func:`~.jit.warm_up`)."""
     from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 
     cfg = DiagnosticsConfig()
