@@ -23,7 +23,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_bench.runner import node_process
     from hil_bench.runner.ecu_node import EcuNode
 
-    plan = load_node_plan(args)
+    plan = load_node_plan(args, "ecu")
     scenario = plan.scenario(0)
     node_process.for_loop_node(scenario)  # before the link opens: its threads inherit it
     jit.warm_up()  # the ECU's kernels, before the first period

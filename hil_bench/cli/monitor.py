@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     from hil_bench.runner.monitor_node import MonitorNode
     from hil_bench.runner.run import open_rerun
 
-    plan = load_node_plan(args)
+    plan = load_node_plan(args, "monitor")
     mode, url = parse_rerun(args.rerun)
     rerun = open_rerun(mode, plan.run_dir(0), url, plan.scenario(0).name)
     jit.warm_up()  # the observers it runs on the true z1

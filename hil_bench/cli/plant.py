@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
                 f"comma-separated node names from {', '.join(WAIT_FOR_NODES)}",
                 repr(name),
             )
-    plan = load_node_plan(args)
+    plan = load_node_plan(args, "plant")
     scenario = plan.scenario(args.first_stop)
     node_process.for_loop_node(scenario)  # before the link opens: its threads inherit it
     node_process.freeze_startup()

@@ -71,29 +71,36 @@ def add_node_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plan", type=Path, help="session plan of several stops (written by soak)")
 
 
-def load_node_plan(args: argparse.Namespace):
-    """The plan of a node process (one stop unless --plan); a node runs over a link."""
+def load_node_plan(args: argparse.Namespace, node: str):
+    """The plan of node process ``node`` (one stop unless --plan); a node runs over a link, and
+    checks the parts of each stop's scenario that it builds."""
+    import dataclasses
+
     from hil_bench.cli._paths import check_output_folder
     from hil_bench.errors import InputError
     from hil_bench.runner.plan import Plan
+    from hil_bench.scenario.construct import NODE_PARTS
     from hil_bench.scenario.load import load_scenario
 
     check_output_folder(args.out)
     overrides = scenario_overrides(args)
-    scenario = load_scenario(args.scenario, overrides)
+    parts = NODE_PARTS[node]
+    scenario = load_scenario(args.scenario, overrides, parts)
     if scenario.transport.kind == "inproc":
         raise InputError(
             str(args.scenario), "transport.kind", "zenoh or can (--transport)", "inproc"
         )
     if args.plan is not None:
         try:
-            return Plan.read(args.plan)
+            plan = Plan.read(args.plan)
         except (OSError, ValueError, TypeError, KeyError) as exc:
             found = " ".join(str(exc).split())[:200] or type(exc).__name__
             expected = "a session plan written by hil-bench soak"
             raise InputError("--plan", "", expected, found) from None
-    out = args.out if args.out is not None else Path("runs") / scenario.name
-    return Plan.single(args.scenario, overrides, out)
+    else:
+        out = args.out if args.out is not None else Path("runs") / scenario.name
+        plan = Plan.single(args.scenario, overrides, out)
+    return dataclasses.replace(plan, parts=parts)
 
 
 def parse_rerun(values: list[str]) -> tuple[str, str | None]:

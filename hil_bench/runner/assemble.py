@@ -1,13 +1,13 @@
-"""From a validated scenario to the run's parts: plant, sensor-fault stage, ECU, monitor setup.
+"""From a validated scenario to the run's parts: the plant side, the ECU, the monitor's setup.
 
 One place maps scenario keys onto the pure cores, so the inproc run, the ``plant`` / ``ecu`` /
-``monitor`` processes and ``replay`` build exactly the same objects from the same file.
+``monitor`` processes and ``replay`` build exactly the same objects from the same file (the
+plant side alone: :mod:`hil_bench.runner.plant_parts`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,17 +19,12 @@ from hil_bench.estimators.excitation import ExcitationMonitor
 from hil_bench.estimators.switched_adaptive import SwitchedAdaptiveObserver
 from hil_bench.estimators.wheel_speed import WheelSpeedEstimator
 from hil_bench.estimators.xbs_model import PressureRateFilter, XbsRig, theta_true
-from hil_bench.faults.sensor_faults import SensorFaultInjector
-from hil_bench.faults.spec import FaultSpec
-from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, PRESSURE_RESOLUTION_BAR, Truth
 from hil_bench.monitor.metrics import ideal_stop_distance
 from hil_bench.monitor.monitor import MonitorSetup
 from hil_bench.monitor.summary import RunContext
-from hil_bench.plant.plant import Plant, PlantParams
-from hil_bench.plant.presets import plant_params_from_dict
-from hil_bench.plant.sensors import DRUM_SPEED_RAW_MAX, PRESSURE_RAW_MAX
 from hil_bench.plant.tyre import peak_mu
 from hil_bench.runner.controllers import build_controller
+from hil_bench.runner.plant_parts import PlantParts, fault_specs, plant_side
 from hil_bench.scenario.params import (
     excitation_params,
     nominal_rig,
@@ -37,26 +32,6 @@ from hil_bench.scenario.params import (
     wheel_speed_params,
 )
 from hil_bench.scenario.schema import Scenario
-
-#: Plant time after the stop (v_x below the stop speed) that a braking run goes on for, so the
-#: traces show the release.
-RUN_ON_AFTER_STOP_S = 0.05
-
-
-def plant_params(scenario: Scenario) -> PlantParams:
-    rig = scenario.rig.model_dump()
-    return plant_params_from_dict(
-        rig, scenario.road.schedule(), 1.0 / scenario.controller.rate_hz, scenario.seed
-    )
-
-
-def fault_specs(scenario: Scenario) -> list[FaultSpec]:
-    specs = []
-    for fault in scenario.faults:
-        data = fault.model_dump()
-        kind, start, end = data.pop("kind"), data.pop("start_s"), data.pop("end_s", None)
-        specs.append(FaultSpec(kind=kind, start_s=start, end_s=end, params=data))
-    return specs
 
 
 def xbs_rig(scenario: Scenario) -> XbsRig:
@@ -146,110 +121,15 @@ def build_ecu(scenario: Scenario) -> Ecu:
     )
 
 
-def build_sensor_faults(scenario: Scenario) -> SensorFaultInjector:
-    enc = scenario.rig.encoder
-    return SensorFaultInjector(
-        fault_specs(scenario),
-        enc.timer_tick_s,
-        scenario.seed,
-        teeth=enc.teeth,
-        control_period_s=1.0 / scenario.controller.rate_hz,
-        edges_per_tooth=2 if enc.edges == "both" else 1,
-        # the frame fields' ranges, exact multiples of the resolution: a clamped value rounds
-        # to the field's limit, never past it (327.67 bar, not 327.675 -> 327.68)
-        pressure_range_bar=(0.0, PRESSURE_RAW_MAX * PRESSURE_RESOLUTION_BAR),
-        drum_speed_range_mps=(0.0, DRUM_SPEED_RAW_MAX * DRUM_SPEED_RESOLUTION_MPS),
-    )
-
-
 @dataclass
-class Assembly:
-    """The parts of one run, built from its scenario."""
+class Assembly(PlantParts):
+    """The parts of one run, built from its scenario: the plant side and the ECU."""
 
-    scenario: Scenario
-    plant: Plant
     ecu: Ecu
-    sensor_faults: SensorFaultInjector
-    n_steps: int
-    ecu_reads_truth: bool
-    finished: Callable[[Truth], bool]
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> Assembly:
-        period = 1.0 / scenario.controller.rate_hz
-        return cls(
-            scenario=scenario,
-            plant=Plant(plant_params(scenario)),
-            ecu=build_ecu(scenario),
-            sensor_faults=build_sensor_faults(scenario),
-            n_steps=math.ceil(scenario.duration_s / period - 1e-9),
-            ecu_reads_truth=needs_truth(scenario),
-            finished=stop_condition(scenario),
-        )
-
-
-def run_parts(scenario: Scenario) -> dict[str, Callable[[], Any]]:
-    """Builders of everything a run builds from the scenario, by the scenario key each comes from.
-
-    ``hil-bench validate`` (and every load, :mod:`hil_bench.scenario.construct`) calls each
-    builder once without stepping anything, so a scenario a run would reject is rejected
-    before anything runs; the runner builds the same parts through the same functions.
-    """
-    from hil_bench.runner.link_setup import link_fault_filter
-
-    return {
-        "rig": lambda: Plant(plant_params(scenario)),
-        "controller": lambda: build_controller(scenario),
-        "ecu": lambda: build_ecu(scenario),
-        "faults": lambda: (
-            build_sensor_faults(scenario),
-            link_fault_filter(scenario, "sensors"),
-            link_fault_filter(scenario, "commands"),
-        ),
-        "transport": lambda: link_settings(scenario),
-        "checks": lambda: monitor_setup(scenario),
-    }
-
-
-def link_settings(scenario: Scenario) -> dict[str, dict[str, Any]]:
-    """Each node's ``open_link`` settings; a CAN interface python-can does not know is refused
-    here, where the scenario is read, rather than by every node process at start-up."""
-    from hil_bench.io.heartbeat import NODES
-    from hil_bench.runner.link_setup import link_config
-
-    settings = {node: link_config(scenario, node) for node in NODES}
-    if scenario.transport.kind == "can":
-        from can.interfaces import VALID_INTERFACES
-
-        name = scenario.transport.can.interface
-        if name not in VALID_INTERFACES:
-            raise ValueError(
-                f"transport.can.interface: {name!r} is not a python-can interface "
-                "(udp_multicast, socketcan, virtual, ...)"
-            )
-    return settings
-
-
-def needs_truth(scenario: Scenario) -> bool:
-    """The research modes in which the ECU is given truth (``signals: true``, ``slip_truth``)."""
-    return scenario.controller.signals == "true" or scenario.controller.type == "slip_truth"
-
-
-def stop_condition(scenario: Scenario) -> Callable[[Truth], bool]:
-    """A braking run on an inertial drum ends shortly after the drum falls below the stop speed."""
-    if scenario.rig.drum.mode != "inertial" or scenario.controller.type == "none":
-        return lambda truth: False
-    stop_speed = scenario.braking.stop_speed_mps
-    state = {"below_since": None}
-
-    def finished(truth: Truth) -> bool:
-        if truth.vx_mps >= stop_speed or truth.t_s < scenario.braking.start_s:
-            return False
-        if state["below_since"] is None:
-            state["below_since"] = truth.t_s
-        return truth.t_s - state["below_since"] >= RUN_ON_AFTER_STOP_S
-
-    return finished
+        return cls(**plant_side(scenario), ecu=build_ecu(scenario))
 
 
 def ideal_distance(scenario: Scenario, v_onset_mps: float) -> float | None:

@@ -25,7 +25,7 @@ from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import PeriodEnd, Truth
 from hil_bench.runner import node_process
-from hil_bench.runner.assemble import build_ecu, needs_truth
+from hil_bench.runner.assemble import build_ecu
 from hil_bench.runner.hop_trace import HopTrace
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
@@ -41,6 +41,7 @@ from hil_bench.runner.link_setup import (
 from hil_bench.runner.lockstep import PERIOD_WITHHELD
 from hil_bench.runner.pacing import StepClock, percentiles_ms
 from hil_bench.runner.plan import Plan
+from hil_bench.runner.plant_parts import needs_truth
 
 #: The ECU gives up when nothing arrives from the plant for this long.
 SILENCE_TIMEOUT_S = 30.0

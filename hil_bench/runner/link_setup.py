@@ -169,7 +169,7 @@ class LinkFaultFilter:
 def link_fault_filter(scenario: Scenario, direction: str) -> LinkFaultFilter | None:
     """The filter of ``direction`` (``sensors``: plant → ECU, ``commands``: ECU → plant)."""
     from hil_bench.faults.link_faults import LINK_FAULTS
-    from hil_bench.runner.assemble import fault_specs
+    from hil_bench.runner.plant_parts import fault_specs
 
     specs = fault_specs(scenario)
     if not any(s.kind in LINK_FAULTS for s in specs):

@@ -26,6 +26,8 @@ class Plan:
     stops: int | None = 1  #: None: until ``duration_s`` of wall time has passed
     duration_s: float | None = None
     first_seed: int | None = None  #: None: keep each scenario's own seed (single runs)
+    #: the parts a node process checks when it loads a stop's scenario (None: all of them)
+    parts: tuple[str, ...] | None = None
 
     @classmethod
     def single(cls, scenario: Path, overrides: list[str], out: Path) -> Plan:
@@ -34,8 +36,10 @@ class Plan:
     @classmethod
     def read(cls, path: Path) -> Plan:
         data = json.loads(path.read_text())
+        parts = data.get("parts")
         return cls(**{**data, "scenarios": tuple(data["scenarios"]),
-                      "overrides": tuple(data["overrides"])})  # fmt: skip
+                      "overrides": tuple(data["overrides"]),
+                      "parts": None if parts is None else tuple(parts)})  # fmt: skip
 
     def write(self, path: Path) -> None:
         path.write_text(json.dumps(asdict(self), indent=2))
@@ -48,7 +52,7 @@ class Plan:
         overrides = list(self.overrides)
         if self.first_seed is not None:
             overrides.append(f"seed={self.first_seed + i}")
-        return load_scenario(self.scenarios[i % len(self.scenarios)], overrides)
+        return load_scenario(self.scenarios[i % len(self.scenarios)], overrides, self.parts)
 
     def run_dir(self, i: int) -> Path:
         return Path(self.out) if self.is_single else Path(self.out) / f"stop_{i:04d}"

@@ -27,7 +27,6 @@ from hil_bench.io.frame_log import FrameLog
 from hil_bench.io.heartbeat import Heartbeat, NodeState
 from hil_bench.messages import BrakeCommand
 from hil_bench.runner import node_process
-from hil_bench.runner.assemble import Assembly
 from hil_bench.runner.hop_trace import HopTrace
 from hil_bench.runner.link_setup import (
     HEARTBEAT_PERIOD_S,
@@ -42,6 +41,7 @@ from hil_bench.runner.link_setup import (
 from hil_bench.runner.lockstep import PERIOD_WITHHELD, MarkerShadow
 from hil_bench.runner.pacing import PeriodClock, percentiles_ms
 from hil_bench.runner.plan import Plan
+from hil_bench.runner.plant_parts import PlantParts
 
 #: Longest wall time the lockstep plant waits for one period's command.
 LOCKSTEP_TIMEOUT_S = 2.0
@@ -141,7 +141,7 @@ class _Stop:
         self.index = index
         self.security = security  #: PlantSecurity when authenticating
         self.link = link
-        self.assembly = Assembly.from_scenario(scenario)
+        self.assembly = PlantParts.from_scenario(scenario)
         self.mode = scenario.transport.mode
         self.period_s = 1.0 / scenario.controller.rate_hz
         self.fault_filter = link_fault_filter(scenario, "sensors")

@@ -22,8 +22,8 @@ import yaml
 
 from hil_bench.errors import InputError
 from hil_bench.faults.process_faults import ProcessFaultSchedule
-from hil_bench.runner.assemble import fault_specs
 from hil_bench.runner.link_setup import read_clock
+from hil_bench.runner.plant_parts import fault_specs
 from hil_bench.runner.supervisor import (
     FAIL_STOP_S,
     STOP_GRACE_S,

@@ -32,7 +32,8 @@ from hil_bench.messages import EcuEstimates, EncoderEdge, PeriodEnd, PressureSam
 from hil_bench.monitor.checks import evaluate_checks
 from hil_bench.monitor.monitor import Monitor
 from hil_bench.monitor.outputs import ECU_CSV_COLUMNS, write_columns_csv, write_summary
-from hil_bench.runner.assemble import build_ecu, monitor_setup, needs_truth
+from hil_bench.runner.assemble import build_ecu, monitor_setup
+from hil_bench.runner.plant_parts import needs_truth
 from hil_bench.scenario.schema import Scenario
 
 _COMPARED = tuple(f.name for f in fields(EcuEstimates) if f.name not in ("step",))

@@ -14,7 +14,7 @@ duplicate keys (PyYAML keeps the last one silently).
 from __future__ import annotations
 
 import re
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Collection, Hashable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -260,16 +260,21 @@ def scenario_from_dict(
         raise input_error(exc, file, data, overridden) from None
 
 
-def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+def load_scenario(
+    path: str | Path, overrides: Sequence[str] = (), parts: Collection[str] | None = None
+) -> Scenario:
     """Read, override, complete and validate a scenario file (DESIGN §6).
 
     Validation ends by building every part of the run without stepping it
     (:func:`~hil_bench.scenario.construct.check_construction`), so whatever ``run`` would
-    reject is rejected here, before anything runs or is written.
+    reject is rejected here, before anything runs or is written. ``parts``: only these parts
+    (a node process's own, :data:`~hil_bench.scenario.construct.NODE_PARTS`; the ECU's
+    parameter sets with the ``ecu`` part).
     """
     path = Path(path)
     scenario = scenario_from_dict(read_scenario_file(path), str(path), overrides)
     scenario._source_path = path
-    check_params(scenario)
-    check_construction(scenario, str(path))
+    if parts is None or "ecu" in parts:
+        check_params(scenario)
+    check_construction(scenario, str(path), parts)
     return scenario

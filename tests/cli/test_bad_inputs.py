@@ -9,6 +9,7 @@ folder behind. A few good inputs show the other direction (validate 0, run not 2
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -318,8 +319,6 @@ def test_replay_of_the_intact_recording_runs(
 
 
 def test_subprocess_prints_no_traceback(tmp_path: Path) -> None:
-    import subprocess
-
     proc = subprocess.run(
         [sys.executable, "-m", "hil_bench", "run", str(ABS), "--set", "duration_s=1e308",
          "--out", str(tmp_path / "run")],
@@ -364,3 +363,33 @@ def test_bench_options_reach_the_bench_or_exit_2(capsys):
     with pytest.raises(SystemExit) as exc:  # the fault bench's own parser checks its roads
         main(["bench", "faults", "--", "--roads", "moon"])
     assert exc.value.code == 2 and "unknown road(s) moon" in capsys.readouterr().err
+
+
+def test_each_node_checks_the_parts_it_builds(capsys: pytest.CaptureFixture[str]) -> None:
+    """A node process loads a stop with only its own parts checked (the plant does not build,
+    or import, the ECU): the ECU node rejects a bad ECU section as ``validate`` does."""
+    from hil_bench.scenario.construct import NODE_PARTS
+    from hil_bench.scenario.load import load_scenario
+
+    bad = "ecu.wheel_speed.fit_events=1"
+    assert main(["validate", str(ABS), "--set", bad]) == 2
+    message = _one_line(capsys.readouterr().err, "validate")
+    assert main(["ecu", str(ABS), "--transport", "zenoh", "--set", bad]) == 2
+    ecu_message = _one_line(capsys.readouterr().err, "ecu")
+    assert ecu_message.removeprefix("hil-bench ecu: ") == message.removeprefix(
+        "hil-bench validate: "
+    )
+    assert load_scenario(ABS, [bad], NODE_PARTS["plant"]).ecu.wheel_speed["fit_events"] == 1
+
+
+def test_a_plant_process_imports_none_of_the_ecu(tmp_path: Path) -> None:
+    """The plant node's start-up imports neither the ECU's estimators nor numba (≈ 1.2 s of a
+    plant's start-up before, once per process)."""
+    probe = (
+        "import sys; import hil_bench.runner.plant_node, hil_bench.cli.plant;"
+        "print(sorted(m for m in sys.modules if m == 'numba' or m.startswith('hil_bench.ecu')"
+        " or m.startswith('hil_bench.estimators')))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

@@ -9,7 +9,8 @@ from typing import Any
 import pytest
 
 from hil_bench.errors import InputError
-from hil_bench.runner.assemble import build_ecu, plant_params
+from hil_bench.runner.assemble import build_ecu
+from hil_bench.runner.plant_parts import plant_params
 from hil_bench.scenario.load import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]

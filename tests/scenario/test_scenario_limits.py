@@ -13,7 +13,8 @@ import pytest
 from hil_bench.io.codec import DBC_PATH, FrameEncoder
 from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, PRESSURE_RESOLUTION_BAR
 from hil_bench.plant.sensors import DRUM_SPEED_RAW_MAX, PRESSURE_RAW_MAX, quantise
-from hil_bench.runner.assemble import Assembly, build_sensor_faults, monitor_setup
+from hil_bench.runner.assemble import Assembly, monitor_setup
+from hil_bench.runner.plant_parts import build_sensor_faults
 from hil_bench.scenario import limits
 from hil_bench.scenario.load import load_scenario
 
