@@ -5,6 +5,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export CI ?=
 export RERUN_ANALYTICS ?= 0
+# Python's bytecode cache on even where the environment turns it off: make test starts three
+# pytest processes and many node processes, and pytest's rewritten test modules alone take ≈ 3.5 s
+# to rebuild in each one without it.
+export PYTHONDONTWRITEBYTECODE :=
 
 LOCK := requirements.txt
 

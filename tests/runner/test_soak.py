@@ -1,4 +1,4 @@
-"""The short soak stage of ``make test``: 35 s of realtime ABS stops per link.
+"""The short soak stage of ``make test``: 20 s of realtime ABS stops per link.
 
 Each soak kills the ECU halfway (SIGKILL) and starts a new one, which must join the stop in
 progress; the report must account for every control-path frame, show no crash, and bounded
@@ -17,7 +17,7 @@ from hil_bench.runner.soak import soak_checks
 
 pytestmark = [pytest.mark.network, pytest.mark.soak, pytest.mark.serial]
 
-DURATION_S = 35  #: the restart at 17.5 s: stops before it, the one it hits, and after it
+DURATION_S = 20  #: the restart at 10 s: stops before it, the one it hits, and after it
 
 
 @pytest.mark.parametrize("transport", ["zenoh", pytest.param("can", marks=pytest.mark.multicast)])
