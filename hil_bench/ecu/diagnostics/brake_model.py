@@ -46,7 +46,7 @@ class BrakeModel(ArrayChecked):
         c[BC_DELAY] = self.delay_steps
         self._c = c
         self._s = np.zeros(B_RING + self.delay_steps)
-        self.reset()
+        python(brake_reset)(self._s, self._c)  # no machine code loaded at construction
 
     @property
     def p(self) -> float | None:
@@ -60,7 +60,7 @@ class BrakeModel(ArrayChecked):
         return self._s.item(B_CHANGE)
 
     def reset(self) -> None:
-        python(brake_reset)(self._s, self._c)  # at construction: no machine code loaded
+        brake_reset(self._s, self._c)
 
     def sync(self, p_bar: float) -> None:
         brake_sync(self._s, self._c, p_bar)
@@ -173,10 +173,10 @@ class ResidualTrend(ArrayChecked):
         c[TC_WINDOW] = self.window
         self._c = c
         self._s = np.zeros(T_RING + 3 * self.window)
-        self.reset()
+        python(trend_reset)(self._s, self._c)  # no machine code loaded at construction
 
     def reset(self) -> None:
-        python(trend_reset)(self._s, self._c)  # at construction: no machine code loaded
+        trend_reset(self._s, self._c)
 
     def step(self, residual_bar: float, model_bar: float, change_bar: float) -> bool:
         """Push this period's residual, model pressure and model change; True: drifting."""
@@ -265,6 +265,8 @@ def _warm_up() -> None:
 
     cfg = DiagnosticsConfig()
     model, trend = BrakeModel(cfg, 1e-3), ResidualTrend(cfg, 1e-3, 0.01)
+    model.reset()
     model.sync(10.0)
     model.implausible(10.0, model.step(20.0) or 0.0)
+    trend.reset()
     trend.step(0.0, 10.0, 0.0)

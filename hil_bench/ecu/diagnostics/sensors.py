@@ -84,7 +84,7 @@ class SampleMonitor(ArrayChecked):
         self._c = c
         self.stuck_n = stuck_samples(sigma / lsb)
         self._s = np.zeros(S_RING + window)
-        self.reset()
+        python(sample_reset)(self._s)  # no machine code loaded at construction
 
     @property
     def stuck_n(self) -> int | None:
@@ -102,7 +102,7 @@ class SampleMonitor(ArrayChecked):
         return int(self._s[S_REPEATS])
 
     def reset(self) -> None:
-        python(sample_reset)(self._s)  # at construction: no machine code loaded
+        sample_reset(self._s)
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""
