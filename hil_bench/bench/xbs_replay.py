@@ -232,6 +232,18 @@ def format_rows(rows: Sequence[dict[str, Any]], overrides: Sequence[str]) -> str
     return "\n".join(lines)
 
 
+def run_xbs_replay_bench(
+    scenarios: Sequence[Path] = (), overrides: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Every scenario (default: the shipped ABS ones) recorded, then re-run and scored."""
+    rows = [score(record(p), observers_for(p, overrides)) for p in scenarios or DEFAULT_SCENARIOS]
+    return {"benchmark": "xbs-replay", "overrides": list(overrides), "rows": rows}
+
+
+def format_result(result: dict[str, Any]) -> str:
+    return format_rows(result["rows"], result["overrides"])
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", type=Path, action="append", help="repeatable")
@@ -240,10 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="override of the switched adaptive observer's ecu.xbs_observer key (repeatable)",
     )  # fmt: skip
     args = ap.parse_args(argv)
-    rows = []
-    for path in args.scenario or DEFAULT_SCENARIOS:
-        rows.append(score(record(path), observers_for(path, args.overrides)))
-    print(format_rows(rows, args.overrides))
+    print(format_result(run_xbs_replay_bench(args.scenario or (), args.overrides)))
     return 0
 
 

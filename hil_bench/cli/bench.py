@@ -20,6 +20,8 @@ TABLE: dict[str, tuple[str, str, str, bool]] = {
     "links": ("links", "run_links_bench", "format_result", False),
     "closed-loop": ("closed_loop", "run_closed_loop_bench", "format_closed_loop", False),
     "faults": ("faults", "run_faults_bench", "format_table", False),
+    "xbs-replay": ("xbs_replay", "run_xbs_replay_bench", "format_result", False),
+    "startup": ("startup", "run_startup_bench", "format_result", True),
 }
 BENCHES = tuple(TABLE)
 
