@@ -51,6 +51,8 @@ SAMPLE_PERIOD_S = 1.0
 #: every road of the cycle has run once (each stop's run folder is assembled after the stop, so
 #: the longest road sets the monitor's high-water mark): it shows leaks, not start-up.
 WARMUP_S = 10.0
+#: Spacing of the RSS trace in the report, s.
+TRACE_EVERY_S = 5.0
 FRAME_COUNTS = ("sent", "received", "lost", "corrupt", "duplicates")
 
 
@@ -296,6 +298,8 @@ def _report(
             "fds_last": p.samples[-1][2] if p.samples else None,
             "restarts": p.restarts,
             "crashes": p.crashes,
+            #: (t_s, RSS MB) every TRACE_EVERY_S: where memory grows (a step, a slope, a restart)
+            "rss_trace_mb": _trace(p.samples),
         }
         for name, p in procs.items()
     }
@@ -318,6 +322,15 @@ def _report(
         "per_minute": minutes,
         "stops": stops,
     }
+
+
+def _trace(samples: list[tuple[float, int, int]]) -> list[tuple[float, float]]:
+    """The first sample of every :data:`TRACE_EVERY_S` window, as (t_s, RSS MB)."""
+    out: list[tuple[float, float]] = []
+    for t_s, rss_kb, _ in samples:
+        if not out or t_s >= out[-1][0] + TRACE_EVERY_S:
+            out.append((round(t_s, 1), round(rss_kb / 1024, 1)))
+    return out
 
 
 def _baseline(proc: _Proc) -> tuple[float, int, int]:

@@ -53,6 +53,8 @@ def test_short_soak(transport, tmp_path, scenarios_dir, capsys):
     # 55 s soaks at load 9-18 at most 0.5 MB.
     for proc in report["processes"].values():
         assert proc["rss_growth_mb"] is not None and proc["rss_growth_mb"] < 40
+        times = [t for t, _ in proc["rss_trace_mb"]]  # where it grew: one sample per 5 s
+        assert len(times) >= DURATION_S // 5 - 1 and times == sorted(times)
         assert proc["fds_last"] <= proc["fds_first"] + 8
     # every stop beside the same resolved scenario and seed in fast mode: the realtime penalty
     for stop in report["stops"]:
