@@ -33,6 +33,7 @@ demo: $(STAMP)
 # that no other test's load or port enters their timing.
 TEST_WORKERS ?= 2
 test: $(STAMP)
+	$(BIN)/python -m hil_bench.estimators.compile_kernels
 	scripts/isolated $(BIN)/python -m pytest -q -ra -m "not serial" -n $(TEST_WORKERS)
 	scripts/isolated $(BIN)/python -m pytest -q -ra -m serial
 
