@@ -79,3 +79,10 @@ def _plain(module_globals: dict) -> dict:
             if hasattr(value, "py_func"):
                 plain[name] = python(value)
     return _PLAIN_GLOBALS[key]
+
+
+def loaded_or_python(fn: F) -> F:
+    """Kernel ``fn`` itself once its machine code is loaded (after :func:`warm_up`), else its
+    Python source (:func:`python`): for the calls that may come before the warm-up, such as the
+    resets at construction, which then never load machine code; the same bits either way."""
+    return fn if getattr(fn, "overloads", None) else python(fn)

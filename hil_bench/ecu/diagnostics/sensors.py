@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from hil_bench.ecu.diagnostics.state import ArrayChecked
-from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, python
+from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, loaded_or_python
 
 _MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
 _FALSE_STUCK = 1e-9  # probability that a healthy noisy sensor repeats itself long enough
@@ -84,7 +84,7 @@ class SampleMonitor(ArrayChecked):
         self._c = c
         self.stuck_n = stuck_samples(sigma / lsb)
         self._s = np.zeros(S_RING + window)
-        python(sample_reset)(self._s)  # no machine code loaded at construction
+        self.reset()
 
     @property
     def stuck_n(self) -> int | None:
@@ -102,7 +102,7 @@ class SampleMonitor(ArrayChecked):
         return int(self._s[S_REPEATS])
 
     def reset(self) -> None:
-        sample_reset(self._s)
+        loaded_or_python(sample_reset)(self._s)  # also at construction
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""
