@@ -135,6 +135,10 @@ class Ecu:
         )  # fmt: skip
         degraded = diagnosis.degraded
         v_mps = drum_speed.speed_mps if drum_speed is not None and drum_speed.valid else None
+        if (v_model := diagnostics.model_drum_speed_mps) is not None:
+            # a drifting drum sensor never feeds the loop either: the momentum balance's v_x
+            # stands in while DRUM_SPEED_DRIFT is active, then hands back (drum_standin)
+            v_mps = v_model
         drum = self.drum_speed.step(v_mps)
         vx, vx_dot = drum.vx_mps, drum.vx_dot_mps2
         p_bar = pressure.pressure_bar if pressure is not None and pressure.valid else None

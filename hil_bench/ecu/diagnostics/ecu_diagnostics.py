@@ -17,6 +17,7 @@ from hil_bench.ecu.diagnostics.brake_model import BrakeModel, ResidualTrend
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
 from hil_bench.ecu.diagnostics.degradation import DegradationPolicy, Diagnosis
 from hil_bench.ecu.diagnostics.drum_model import DrumMomentum
+from hil_bench.ecu.diagnostics.drum_standin import DrumStandIn
 from hil_bench.ecu.diagnostics.encoder import EncoderMonitor, WheelBounds
 from hil_bench.ecu.diagnostics.link import SampleTiming, link_flags
 from hil_bench.ecu.diagnostics.sensors import SampleMonitor
@@ -40,6 +41,7 @@ _CLOCK_JUMP, _STALE_INPUT, _ENCODER, _ENCODER_DROPOUT = (
     F.CLOCK_JUMP, F.STALE_INPUT, F.ENCODER, F.ENCODER_DROPOUT
 )  # fmt: skip
 _PRESSURE_IMPLAUSIBLE, _DRUM_SPEED_IMPLAUSIBLE = F.PRESSURE_IMPLAUSIBLE, F.DRUM_SPEED_IMPLAUSIBLE
+_DRUM_SPEED_DRIFT = F.DRUM_SPEED_DRIFT
 _isfinite = math.isfinite
 _INF = math.inf
 _NAN = math.nan
@@ -91,6 +93,7 @@ class EcuDiagnostics:
         )
         self.wheel_drum = WheelDrumCheck(cfg, timer_tick_s, control_period_s)
         self.drum_momentum = DrumMomentum(cfg, timer_tick_s, control_period_s)
+        self.drum_standin = DrumStandIn(cfg, timer_tick_s, control_period_s)
         # the per-sample checks' state in one pair of arrays: one kernel call steps them all
         # (:mod:`.channels`), in the order of its check indices
         self._samples_s, self._samples_c = pack(
@@ -112,7 +115,7 @@ class EcuDiagnostics:
         for part in (
             self.encoder, self.brake, self.pressure_trend, self.pressure, self.drum,
             self.pressure_timing, self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
-            self.drum_momentum,
+            self.drum_momentum, self.drum_standin,
         ):  # fmt: skip
             part.reset()
         self._t_prev: float | None = None
@@ -190,7 +193,23 @@ class EcuDiagnostics:
                 encoder.window if encoder_ok else None, encoder.dtheta,
             )  # fmt: skip
         anomaly, encoder.anomaly = encoder.anomaly or bool(flags & _CLOCK_JUMP), False
-        return self.policy.step(t_s, flags, anomaly)
+        diagnosis = self.policy.step(t_s, flags, anomaly)
+        if self.drum_momentum.enabled:
+            active = diagnosis.active_bits
+            self.drum_standin.step(
+                t_s, now, v, self.brake.p if p_bar is None or active & _PRESSURE_BAD else p_bar,
+                encoder.window if encoder_ok else None, encoder.dtheta,
+                bool(active & _DRUM_SPEED_DRIFT),
+            )  # fmt: skip
+        return diagnosis
+
+    @property
+    def model_drum_speed_mps(self) -> float | None:
+        """The momentum balance's drum speed for the period just diagnosed, while
+        DRUM_SPEED_DRIFT is active or handing back to the sensor (None otherwise: use the
+        sample): what the ECU uses in place of a drifting drum-speed sensor
+        (:mod:`.drum_standin`)."""
+        return self.drum_standin.speed_mps
 
     @property
     def model_pressure_bar(self) -> float | None:
