@@ -207,9 +207,7 @@ class DrumStandIn:
         values = [x for i, x in enumerate(r) if i < n and x is not None]
         return sum(values) / len(values) if values else None
 
-    def _speed(
-        self, now: int, edges: deque[tuple[int, int]] | None, dtheta: float
-    ) -> float | None:
+    def _speed(self, now: int, edges: deque[tuple[int, int]] | None, dtheta: float) -> float | None:
         """ω over the newest edges spanning ≥ :data:`OMEGA_SPAN_S` (recomputed per new edge);
         no edge for longer than one spacing at that speed bounds it by Δθ / (time since)."""
         if not edges or len(edges) < 2:
