@@ -49,6 +49,7 @@ from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, TIMER_BITS
 
 #: the encoder's speed for the stand-in: mean over the newest edges spanning at least this
 OMEGA_SPAN_S = 0.002
+_HALF, _MODULUS = 1 << (TIMER_BITS - 1), 1 << TIMER_BITS  # the timer's signed difference
 
 
 class DrumStandIn:
@@ -120,6 +121,12 @@ class DrumStandIn:
         self._integrate(t_s, p_bar)
         omega = self._speed(now, edges, dtheta)
         ir, gr, pi = self._ir, self._gr, self._pi
+        if not flagged and self._anchor is None and not self._blend_left:
+            # the healthy path, most periods: only the history for a later anchor
+            r = None if v is None or omega is None else v + ir * omega + gr * pi
+            self._hist.append((r, pi, omega))
+            self.speed_mps = None
+            return None
         out: float | None = None
         if omega is not None:
             if self._anchor is None and flagged:
@@ -225,7 +232,8 @@ class DrumStandIn:
             self._omega_tick = tick_b
             self._omega = (count_b - count_a) * dtheta / dt if dt > 0 else None
         omega = self._omega
-        since_s = signed_diff(now, tick_b, TIMER_BITS) * self.tick_s
-        if omega is not None and since_s * omega > dtheta:
-            omega = dtheta / since_s  # no edge yet: the wheel turned less than one spacing
+        if omega is not None:
+            since_s = ((now - tick_b + _HALF) % _MODULUS - _HALF) * self.tick_s  # signed_diff
+            if since_s * omega > dtheta:
+                omega = dtheta / since_s  # no edge yet: the wheel turned less than one spacing
         return omega
