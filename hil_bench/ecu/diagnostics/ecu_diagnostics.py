@@ -3,7 +3,8 @@
 Order within a step: time (a restart resets everything), the link's counters, the pressure
 sample (against the brake model) and the drum-speed sample (one kernel call for both,
 :mod:`.channels`), the motion bounds from the pressure the brake can have had, the encoder's
-edges, the drum against the wheel, and the degradation.
+edges, the drum against the wheel, the degradation, and the drum stand-in (it follows the
+degradation's DRUM_SPEED_DRIFT, :mod:`.drum_standin`).
 """
 
 from __future__ import annotations
