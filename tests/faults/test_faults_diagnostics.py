@@ -329,3 +329,18 @@ def test_dropout_falls_back_and_resets_the_observers_after_recovery():
     resets = [t for t, d in result if d.degraded.reset_observers]
     assert len(resets) == 1 and resets[0] > fallback[0] + 0.2
     assert not result[-1][1].degraded.freeze_observers
+
+
+def test_an_implausible_drum_sample_needs_no_fallback_while_the_stand_in_drives_v_x():
+    """DRUM_SPEED_IMPLAUSIBLE falls back to the safe pressure, unless the loop's v_x comes from
+    the momentum balance (the stand-in engaged for a drifting sensor): then the sample is not
+    used, and the ABS regulates on (fault bench: 100 ms of fallback at each drift's end, gone)."""
+    from hil_bench.ecu.diagnostics.degradation import DegradationPolicy
+
+    for stood_in, fallback in ((False, True), (True, False)):
+        policy = DegradationPolicy(DiagnosticsConfig())
+        first = policy.step(1.0, int(F.DRUM_SPEED_IMPLAUSIBLE), False, stood_in)
+        assert first.degraded.abs_fallback is fallback
+        assert first.degraded.freeze_observers  # the observers still hold either way
+    policy = DegradationPolicy(DiagnosticsConfig())  # any other fallback cause still falls back
+    assert policy.step(1.0, int(F.STALE_INPUT), False, True).degraded.abs_fallback

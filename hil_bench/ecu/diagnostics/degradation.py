@@ -108,8 +108,10 @@ class DegradationPolicy:
                 held |= bit
         return held
 
-    def step(self, t_s: float, flags: int, anomaly: bool) -> Diagnosis:
-        """Raise ``flags`` at ``t_s``; ``anomaly``: the encoder stream broke in this step."""
+    def step(self, t_s: float, flags: int, anomaly: bool, drum_stood_in: bool = False) -> Diagnosis:
+        """Raise ``flags`` at ``t_s``; ``anomaly``: the encoder stream broke in this step;
+        ``drum_stood_in``: the loop's v_x comes from the momentum balance, not the drum-speed
+        sample (:mod:`.drum_standin`), so an implausible sample needs no fallback."""
         raised = self._raised
         quiet = not (flags or anomaly or raised or self._anomalies)
         if quiet and self._freeze_since is None and t_s - self._fallback_s >= self._fallback_hold:
@@ -130,7 +132,8 @@ class DegradationPolicy:
             anomalies.append(t_s)
         while anomalies and t_s - anomalies[0] >= self._hold:
             anomalies.popleft()
-        if flags & FALLBACK or len(anomalies) >= self.cfg.encoder_burst:
+        fallback_bits = FALLBACK & ~F.DRUM_SPEED_IMPLAUSIBLE if drum_stood_in else FALLBACK
+        if flags & fallback_bits or len(anomalies) >= self.cfg.encoder_burst:
             self._fallback_s = t_s
         freeze = bool(held & ENCODER_TROUBLE) or bool(anomalies) or bool(held & OBSERVER_INPUTS)
         reset = False

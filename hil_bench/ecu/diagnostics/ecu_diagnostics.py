@@ -194,7 +194,9 @@ class EcuDiagnostics:
                 encoder.window if encoder_ok else None, encoder.dtheta,
             )  # fmt: skip
         anomaly, encoder.anomaly = encoder.anomaly or bool(flags & _CLOCK_JUMP), False
-        diagnosis = self.policy.step(t_s, flags, anomaly)
+        # the stand-in's state of the period before: it takes this period's flags after
+        stood_in = self.drum_standin.speed_mps is not None
+        diagnosis = self.policy.step(t_s, flags, anomaly, stood_in)
         if self.drum_momentum.enabled:
             active = diagnosis.active_bits
             self.drum_standin.step(
