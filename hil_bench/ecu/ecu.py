@@ -166,10 +166,27 @@ class Ecu:
             sa, aug = self._sa._replace(valid=False), self._aug._replace(valid=False)
             self.excitation.push(_NO_EXCITATION)
         else:
-            obs_in = (z1_in, u_pa_per_s, vx, dt, slip, vx_dot, edge_period_s)
-            sa = _guarded_step(self.switched_adaptive, obs_in)
-            aug = _guarded_step(self.augmented_state, obs_in)
-            self.excitation.push(self.switched_adaptive.psi)
+            # each observer guarded: one whose state diverged (overflow, non-finite or
+            # implausible output) is re-initialised and steps again, as an ECU resets a
+            # diverged estimator (_restarted_step; the check written out here, per period)
+            sa_obs, aug_obs = self.switched_adaptive, self.augmented_state
+            try:
+                sa = sa_obs.step(z1_in, u_pa_per_s, vx, dt, slip, vx_dot, edge_period_s)
+                sa_ok = abs(sa.xbs_hat) < XBS_PLAUSIBLE and _isfinite(sa.theta_c)
+            except ArithmeticError:
+                sa_ok = False
+            try:
+                aug = aug_obs.step(z1_in, u_pa_per_s, vx, dt, slip, vx_dot, edge_period_s)
+                aug_ok = abs(aug.xbs_hat) < XBS_PLAUSIBLE and _isfinite(aug.theta_c)
+            except ArithmeticError:
+                aug_ok = False
+            if not (sa_ok and aug_ok):
+                obs_in = (z1_in, u_pa_per_s, vx, dt, slip, vx_dot, edge_period_s)
+                if not sa_ok:
+                    sa = _restarted_step(sa_obs, obs_in)
+                if not aug_ok:
+                    aug = _restarted_step(aug_obs, obs_in)
+            self.excitation.push(sa_obs.psi)
         self._sa, self._aug = sa, aug
         pe_eig_min, pe_eig_max = self.excitation.eigenvalues()
 
@@ -262,6 +279,7 @@ if tuple(f.name for f in fields(EcuEstimates))[: len(_ESTIMATE_FIELDS)] != _ESTI
 #: builds a ControlInput from a tuple without NamedTuple.__new__'s Python-level call
 _control_input = tuple.__new__
 _EDGE_GAP = FLAG_BITS.EDGE_GAP
+_isfinite = math.isfinite
 _PRESSURE_SUSPECT = FLAG_BITS.PRESSURE_IMPLAUSIBLE | FLAG_BITS.PRESSURE_DROPOUT
 #: Ψ of a period in which the observers did not run (held): no excitation.
 _NO_EXCITATION = ((0.0, 0.0), (0.0, 0.0))
@@ -317,15 +335,9 @@ class SafePressure:
 XBS_PLAUSIBLE = 1e3
 
 
-def _guarded_step(observer: Any, inputs: tuple[Any, ...]) -> Any:
-    """One observer step; an observer whose state diverged (overflow, non-finite or implausible
-    output) is re-initialised and steps again, as an ECU resets a diverged estimator."""
-    try:
-        est = observer.step(*inputs)
-        if abs(est.xbs_hat) < XBS_PLAUSIBLE and math.isfinite(est.theta_c):
-            return est
-    except ArithmeticError:
-        pass
+def _restarted_step(observer: Any, inputs: tuple[Any, ...]) -> Any:
+    """The observer re-initialised after a diverged step (:meth:`Ecu.step`), and that step
+    again."""
     observer.reset()
     return observer.step(*inputs)
 

@@ -652,27 +652,47 @@ class ModelAidedFilter:
         return True
 
     def advance(self, t_s: float) -> tuple[float, float] | None:
-        """(ω̂, α̂) at the control instant ``t_s``, or None if not running or diverged."""
-        if self._t_ctrl is not None and t_s > self._t_ctrl:
-            period_s = t_s - self._t_ctrl
+        """(ω̂, α̂) at the control instant ``t_s``, or None if not running or diverged.
+
+        Runs every control period (issue 10.3): :meth:`_brake_term`, :meth:`_parity` and
+        :meth:`_shortfall` are written out here, the same operations in the same order."""
+        t_ctrl = self._t_ctrl
+        if t_ctrl is not None and t_s > t_ctrl:
+            period_s = t_s - t_ctrl
         else:
             period_s = self._period_s
         result = None
-        if self._t_s is not None:
-            dt = t_s - self._t_s
-            u_b, du_b = self._brake_term(self._t_s)
+        t_run = self._t_s
+        u_next = self._u_next
+        if t_run is not None:
+            dt = t_s - t_run
+            # _brake_term(t_run): (γ_b/I)·P linear between the samples, then held
+            if t_ctrl is None:
+                u_b, du_b = u_next, 0.0
+            else:
+                tau = t_run - t_ctrl
+                prev_period_s = self._period_s
+                if tau >= prev_period_s:
+                    u_b, du_b = u_next, 0.0
+                else:
+                    du_b = (u_next - self._u_prev) / prev_period_s
+                    u_b = self._u_prev + du_b * (0.0 if tau < 0.0 else tau)  # max(τ, 0)
             nxt = self._index + 1
+            x = self._x
+            # _shortfall(t_s): ½ D τ², D = SHORTFALL_TYRE_FACTOR·|g| + SHORTFALL_ACCEL
+            tau_edge = t_s - self._t_edge
+            decel = SHORTFALL_TYRE_FACTOR * abs(float(x[TYRE])) + SHORTFALL_ACCEL
             omega, tyre, healthy = advance_kernel(
-                self._x, self._p, self._q, self._c, dt, nxt * self._pitch, self._parity(nxt),
-                u_b, du_b, self._vx, self._vx_dot, self._shortfall(t_s),
+                x, self._p, self._q, self._c, dt, nxt * self._pitch, -1.0 if nxt % 2 else 1.0,
+                u_b, du_b, self._vx, self._vx_dot, 0.5 * decel * tau_edge * tau_edge,
             )  # fmt: skip
             if dt > 0.0:
                 self._t_s = t_s
             if healthy:
-                result = omega, tyre - self._u_next
+                result = omega, tyre - u_next
             else:
                 self.stop()
-        self._t_ctrl, self._period_s, self._u_prev = t_s, period_s, self._u_next
+        self._t_ctrl, self._period_s, self._u_prev = t_s, period_s, u_next
         return result
 
     @property

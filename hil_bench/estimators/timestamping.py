@@ -199,7 +199,9 @@ class TimeStampingFit:
     def evaluate(self, gap_s: float) -> TimeStampingResult:
         """Angle, speed and acceleration ``gap_s`` after the latest edge (module docstring)."""
         latest = self._latest
-        fit = self.fit()
+        fit = self._fit  # the cached fit; fit() computes it after a push
+        if fit is None:
+            fit = self.fit()
         if latest is None or fit is None:
             return TimeStampingResult(FitMode.EMPTY, 0.0, 0.0, 0.0, gap_s)
         theta_k = latest[1] * self._pitch_rad
@@ -222,12 +224,13 @@ class TimeStampingFit:
             top = theta_k + self._pitch_rad
             angle = top if top < angle else angle
         if omega <= 0.0:
-            return _new_result(TimeStampingResult, (FitMode.FIT, angle, 0.0, 0.0, gap_s))
-        return _new_result(TimeStampingResult, (FitMode.FIT, angle, omega, alpha, gap_s))
+            return _new_result(TimeStampingResult, (_FIT, angle, 0.0, 0.0, gap_s))
+        return _new_result(TimeStampingResult, (_FIT, angle, omega, alpha, gap_s))
 
 
 #: builds a result from a tuple without NamedTuple.__new__'s Python-level call (per period)
 _new_result = tuple.__new__
+_FIT = FitMode.FIT  # read every period: a module constant, not the enum's class lookup
 
 
 # -- kernel --------------------------------------------------------------------------------

@@ -397,7 +397,13 @@ class WheelSpeedEstimator:
             at_rest = self._rest_angle_rad is not None
             angle = self._rest_angle_rad if self._rest_angle_rad is not None else 0.0
             return WheelSpeed(0.0, 0.0, 0.0, 0.0, angle, False, fault, at_rest)
-        raw = self._raw.evaluate(self._gap_s(t_s, latest[0]))
+        offset_ticks = self._offset_ticks
+        if offset_ticks is None:
+            gap_s = self._gap_s(t_s, latest[0])
+        else:  # _gap_s once the offset is known, written out (every period)
+            tick_s = self._tick_s
+            gap_s = (t_s / tick_s - latest[0] - offset_ticks) * tick_s
+        raw = self._raw.evaluate(gap_s)
         fit = self._raw.fit()
         mode = raw.mode
         if mode is _STANDSTILL:

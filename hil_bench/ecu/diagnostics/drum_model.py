@@ -99,9 +99,12 @@ class DrumMomentum:
             pressure_lag_tolerance_s=0.0,
         )
         self.trend = ResidualTrend(trend_cfg, period_s, DRUM_SPEED_RESOLUTION_MPS)
+        self._pristine = False
         self.reset()
 
     def reset(self) -> None:
+        if self._pristine:  # already reset (most periods of a slow wheel call this again)
+            return
         self.trend.reset()
         # period ends: time, ∫v dt and ∫Π dt since the first (Π = ∫P dt)
         self._t: deque[float] = deque(maxlen=self._keep)
@@ -114,6 +117,7 @@ class DrumMomentum:
         self._changes = 0.0  # running sum of the balance's absolute changes (m/s)
         self._r: float | None = None  # r of the latest interval
         self._start: tuple[float, float, float] | None = None  # interval start: t, ∫v, ∫Π
+        self._pristine = True  # nothing recorded since: reset() has nothing to undo
 
     def check(
         self,
@@ -147,6 +151,7 @@ class DrumMomentum:
 
     def _record(self, t_s: float, v: float, p_bar: float) -> bool:
         """Integrate v and Π to this period's end; False if the history started over."""
+        self._pristine = False
         times = self._t
         if times:
             dt = t_s - times[-1]
@@ -170,6 +175,7 @@ class DrumMomentum:
     ) -> bool:
         """Take the encoder's new accepted edges; a new interval's r if one arrived. False:
         the wheel is too slow to judge (history started over)."""
+        self._pristine = False
         edges, tick_s = self._edges, self.tick_s
         tick_last = window[-1][0]
         if tick_last == self._tick_last:  # no new edge: r stands

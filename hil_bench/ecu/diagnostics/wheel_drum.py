@@ -27,6 +27,7 @@ from hil_bench.faults.flags import FLAG_BITS as F
 from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, TIMER_BITS
 
 DRUM_HISTORY_S = 0.25  #: drum samples kept for the cross checks
+_NONE, _DRUM_SPEED_IMPLAUSIBLE = F.NONE, F.DRUM_SPEED_IMPLAUSIBLE  # read every period
 
 
 class WheelDrumCheck:
@@ -40,6 +41,8 @@ class WheelDrumCheck:
             2 * cfg.inertia_kgm2 * cfg.max_drum_accel_mps2
             / (cfg.radius_m**2 * cfg.vertical_load_n * cfg.xbs_min)
         )  # fmt: skip
+        self._radius_m = cfg.radius_m
+        self._overrun_factor = 1 + self.overrun_slip  # (1 + κ), per period: computed once
         self._tol_v = 3 * cfg.drum_speed_noise_std_mps + 2 * DRUM_SPEED_RESOLUTION_MPS
         self._settle_steps = max(1, round(cfg.free_rolling_settle_s / period_s)) + 1
         #: the plausible drum-speed samples (t_s, v): the aggregator pushes them
@@ -67,26 +70,28 @@ class WheelDrumCheck:
         self._free_p.push(p_hi)
         self._free_w.append(None if rev is None else rev[0])
         if v is None or encoder is None:
-            return F.NONE
+            return _NONE
         return self._overrun(t_s, now, v, encoder) or self._free_rolling(t_s, now, rev)
 
     def _overrun(self, t_s: float, now: int, v: float, encoder: EncoderMonitor) -> int:
         """No drive torque on the wheel: R ω ≤ v_x (1 + overrun) over the last window."""
         wheel = encoder.window_speed(now)
         if wheel is None:
-            return F.NONE
+            return _NONE
         omega, err, since_s = wheel
-        # the drum's fastest while the window's edges came in (v itself is the latest sample)
-        v_hi = max(v, self.drum.max_since(t_s - since_s - self.period_s))
-        if self.cfg.radius_m * omega * (1 - err) > v_hi * (1 + self.overrun_slip) + self._tol_v:
-            return F.DRUM_SPEED_IMPLAUSIBLE
-        return F.NONE
+        # the drum's fastest while the window's edges came in (v itself is the latest sample);
+        # max(v, drum max) written out as the builtin evaluates it (without its call cost)
+        drum_hi = self.drum.max_since(t_s - since_s - self.period_s)
+        v_hi = drum_hi if drum_hi > v else v
+        if self._radius_m * omega * (1 - err) > v_hi * self._overrun_factor + self._tol_v:
+            return _DRUM_SPEED_IMPLAUSIBLE
+        return _NONE
 
     def _free_rolling(self, t_s: float, now: int, rev: tuple[float, int, int] | None) -> int:
         """A free-rolling wheel runs at the drum's speed (module docstring)."""
         cfg = self.cfg
         if rev is None or self._free_p.size < self._settle_steps:
-            return F.NONE
+            return _NONE
         p_hi = self._free_p.max
         w0, w1 = self._free_w[0], self._free_w[-1]
         if p_hi >= cfg.free_rolling_pressure_bar or w0 is None or w1 is None:
