@@ -238,7 +238,15 @@ class Ecu:
         phase = PHASE_FALLBACK if fallback else out.phase
         if overridden is not None:
             overridden(requested)
-        cmd_bar = _quantise_command(requested, s.max_pressure_bar)
+        # the command: clamped to [0, max] and rounded to the command frame's resolution
+        # (lossless on the wire); min(max(p, 0), max_bar) with comparisons, as the builtins
+        # evaluate it, without their call cost
+        if not _isfinite(requested):
+            requested = 0.0
+        max_bar = s.max_pressure_bar
+        clamped = 0.0 if requested < 0.0 else requested
+        clamped = max_bar if clamped > max_bar else clamped
+        cmd_bar = round(clamped / COMMAND_RESOLUTION_BAR) * COMMAND_RESOLUTION_BAR
         self._last_cmd_bar = cmd_bar
         step = period_end.step
         command = BrakeCommand(step, cmd_bar)
@@ -340,13 +348,3 @@ def _restarted_step(observer: Any, inputs: tuple[Any, ...]) -> Any:
     again."""
     observer.reset()
     return observer.step(*inputs)
-
-
-def _quantise_command(pressure_bar: float, max_bar: float) -> float:
-    """Clamp to [0, max] and round to the command frame's resolution (lossless on the wire)."""
-    if not math.isfinite(pressure_bar):
-        pressure_bar = 0.0
-    # min(max(p, 0), max_bar) with comparisons (what min and max do, without their call cost)
-    clamped = 0.0 if pressure_bar < 0.0 else pressure_bar
-    clamped = max_bar if clamped > max_bar else clamped
-    return round(clamped / COMMAND_RESOLUTION_BAR) * COMMAND_RESOLUTION_BAR

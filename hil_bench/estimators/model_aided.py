@@ -657,10 +657,7 @@ class ModelAidedFilter:
         Runs every control period (issue 10.3): :meth:`_brake_term`, :meth:`_parity` and
         :meth:`_shortfall` are written out here, the same operations in the same order."""
         t_ctrl = self._t_ctrl
-        if t_ctrl is not None and t_s > t_ctrl:
-            period_s = t_s - t_ctrl
-        else:
-            period_s = self._period_s
+        period_s = t_s - t_ctrl if t_ctrl is not None and t_s > t_ctrl else self._period_s
         result = None
         t_run = self._t_s
         u_next = self._u_next

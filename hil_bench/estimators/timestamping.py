@@ -191,7 +191,7 @@ class TimeStampingFit:
         span_s = span_ticks * self._tick_s
         pitch = self._pitch_rad
         coeffs = (p0 * pitch, p1 * pitch / span_s, p2 * pitch / span_s**2, p3 * pitch / span_s**3)
-        fit = PolyFit(coeffs[: order + 1], used, capped or used == self._events)
+        fit = _new_fit(PolyFit, (coeffs[: order + 1], used, capped or used == self._events))
         self._fit = fit
         self._omega_k = fit.motion(0.0)[1]  # ω at the latest edge (= fit.derivative(1, 0.0))
         return fit
@@ -230,6 +230,7 @@ class TimeStampingFit:
 
 #: builds a result from a tuple without NamedTuple.__new__'s Python-level call (per period)
 _new_result = tuple.__new__
+_new_fit = tuple.__new__  # the same for the fit (per edge)
 _FIT = FitMode.FIT  # read every period: a module constant, not the enum's class lookup
 
 

@@ -71,7 +71,10 @@ class WheelDrumCheck:
         self._free_w.append(None if rev is None else rev[0])
         if v is None or encoder is None:
             return _NONE
-        return self._overrun(t_s, now, v, encoder) or self._free_rolling(t_s, now, rev)
+        overrun = self._overrun(t_s, now, v, encoder)
+        if overrun or rev is None:  # _free_rolling judges nothing without a revolution
+            return overrun
+        return self._free_rolling(t_s, now, rev)
 
     def _overrun(self, t_s: float, now: int, v: float, encoder: EncoderMonitor) -> int:
         """No drive torque on the wheel: R ω ≤ v_x (1 + overrun) over the last window."""
