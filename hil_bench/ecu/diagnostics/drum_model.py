@@ -99,13 +99,16 @@ class DrumMomentum:
             pressure_lag_tolerance_s=0.0,
         )
         self.trend = ResidualTrend(trend_cfg, period_s, DRUM_SPEED_RESOLUTION_MPS)
-        self._pristine = False
-        self.reset()
+        self._clear()  # the trend is new: its reset kernel is not called at construction
 
     def reset(self) -> None:
         if self._pristine:  # already reset (most periods of a slow wheel call this again)
             return
         self.trend.reset()
+        self._clear()
+
+    def _clear(self) -> None:
+        """The balance's own history emptied (the trend's is :meth:`reset`'s)."""
         # period ends: time, ∫v dt and ∫Π dt since the first (Π = ∫P dt)
         self._t: deque[float] = deque(maxlen=self._keep)
         self._iv: deque[float] = deque(maxlen=self._keep)
