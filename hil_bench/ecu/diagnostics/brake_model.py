@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from hil_bench.ecu.diagnostics.config import DiagnosticsConfig
-from hil_bench.ecu.diagnostics.state import ArrayChecked
+from hil_bench.ecu.diagnostics.state import ArrayChecked, loaded
 from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, python
 
 _NONE = math.nan
@@ -60,7 +60,7 @@ class BrakeModel(ArrayChecked):
         return self._s.item(B_CHANGE)
 
     def reset(self) -> None:
-        brake_reset(self._s, self._c)
+        loaded(brake_reset)(self._s, self._c)  # the constructor's reset loads no machine code
 
     def sync(self, p_bar: float) -> None:
         brake_sync(self._s, self._c, p_bar)
@@ -176,7 +176,7 @@ class ResidualTrend(ArrayChecked):
         python(trend_reset)(self._s, self._c)  # no machine code loaded at construction
 
     def reset(self) -> None:
-        trend_reset(self._s, self._c)
+        loaded(trend_reset)(self._s, self._c)  # the constructor's reset loads no machine code
 
     def step(self, residual_bar: float, model_bar: float, change_bar: float) -> bool:
         """Push this period's residual, model pressure and model change; True: drifting."""
@@ -265,8 +265,8 @@ def _warm_up() -> None:
 
     cfg = DiagnosticsConfig()
     model, trend = BrakeModel(cfg, 1e-3), ResidualTrend(cfg, 1e-3, 0.01)
-    model.reset()
+    brake_reset(model._s, model._c)  # the kernels themselves: reset() runs them once loaded
     model.sync(10.0)
     model.implausible(10.0, model.step(20.0) or 0.0)
-    trend.reset()
+    trend_reset(trend._s, trend._c)
     trend.step(0.0, 10.0, 0.0)

@@ -106,21 +106,15 @@ class EcuDiagnostics:
         self._drum_noise3 = 3 * cfg.drum_speed_noise_std_mps
         self._drum_lsb2 = 2 * DRUM_SPEED_RESOLUTION_MPS
         self._drum_slip = 1 + self.wheel_drum.overrun_slip
-        self._fresh = True  # the parts as constructed (reset), no step since
         self.reset()
 
     def reset(self) -> None:
-        # parts not stepped since they were built or reset are left alone: the array checks'
-        # resets are kernels, and building (the ECU's constructor resets it) loads no machine
-        # code (jit.warm_up; tests/estimators/test_jit_warm_up.py)
-        if not self._fresh:
-            for part in (
-                self.encoder, self.brake, self.pressure_trend, self.pressure, self.drum,
-                self.pressure_timing, self.drum_timing, self.wheel_drum, self.policy,
-                self._p_recent, self.drum_momentum,
-            ):  # fmt: skip
-                part.reset()
-            self._fresh = True
+        for part in (
+            self.encoder, self.brake, self.pressure_trend, self.pressure, self.drum,
+            self.pressure_timing, self.drum_timing, self.wheel_drum, self.policy, self._p_recent,
+            self.drum_momentum,
+        ):  # fmt: skip
+            part.reset()
         self._t_prev: float | None = None
         self._t_start: float | None = None
 
@@ -144,7 +138,6 @@ class EcuDiagnostics:
         the link's age limit, where a link measures it). ``plant_watchdog``: the plant's
         :class:`PeriodEnd` bit.
         """
-        self._fresh = False  # the parts' state moves from here on (reset() resets them)
         tick_s = self.tick_s
         if not _isfinite(t_s / tick_s):  # no plant time: nothing can be judged
             return self.policy.step(self._t_prev or 0.0, _CLOCK_JUMP, False)

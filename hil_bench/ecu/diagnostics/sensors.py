@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from hil_bench.ecu.diagnostics.state import ArrayChecked
+from hil_bench.ecu.diagnostics.state import ArrayChecked, loaded
 from hil_bench.estimators.jit import at_warm_up, jit_enabled, kernel, python
 
 _MEDIAN_ABS_D2 = 0.6745 * math.sqrt(6.0)  # median |x_k − 2x_{k−1} + x_{k−2}| / σ, white noise
@@ -102,7 +102,7 @@ class SampleMonitor(ArrayChecked):
         return int(self._s[S_REPEATS])
 
     def reset(self) -> None:
-        sample_reset(self._s)
+        loaded(sample_reset)(self._s)  # the constructor's reset loads no machine code
 
     def check(self, t_s: float, value: float, residual: float) -> bool:
         """True if the sample is implausible. ``residual``: value minus a model (or value)."""

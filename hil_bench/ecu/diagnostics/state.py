@@ -10,9 +10,22 @@ each check more than that (issue 10.3, ``hil-bench bench ecu``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import TypeVar
 
 import numpy as np
+
+from hil_bench.estimators.jit import python
+
+K = TypeVar("K", bound=Callable)
+
+
+def loaded(kernel: K) -> K:
+    """``kernel`` once its machine code is loaded (or with numba off), its Python source before
+    (the same bits, :func:`~hil_bench.estimators.jit.python`): for resets, which run both at
+    construction — the ECU's constructor resets its parts, and building loads no machine code
+    (:func:`~hil_bench.estimators.jit.warm_up`) — and at run time, where the kernel is fast."""
+    return kernel if getattr(kernel, "signatures", True) else python(kernel)
 
 
 class ArrayChecked:
