@@ -45,6 +45,10 @@ _INF = math.inf
 _NAN = math.nan
 _PRESSURE_OK = ch.PRESSURE_ARRIVED | ch.PRESSURE_VALID
 _DRUM_OK = ch.DRUM_ARRIVED | ch.DRUM_VALID
+# the channels' mode bits and kernel, read every period: module names, not attribute lookups
+_WATCHDOG, _PRESSURE_ARRIVED, _PRESSURE_VALID = ch.WATCHDOG, ch.PRESSURE_ARRIVED, ch.PRESSURE_VALID
+_DRUM_ARRIVED, _DRUM_VALID = ch.DRUM_ARRIVED, ch.DRUM_VALID
+_sample_channels = ch.sample_channels
 
 
 class EcuDiagnostics:
@@ -211,17 +215,17 @@ class EcuDiagnostics:
     ) -> tuple[float | None, float | None, int]:
         """The pressure and drum-speed samples through their checks (:mod:`.channels`): the
         values the other checks may use (None: none, or not trusted) and the flags raised."""
-        mode = ch.WATCHDOG if watchdog else 0
+        mode = _WATCHDOG if watchdog else 0
         p_ticks, p_bar, v_ticks, v = 0, 0.0, 0, 0.0
         if pressure is not None:
-            mode |= ch.PRESSURE_ARRIVED | (ch.PRESSURE_VALID if pressure.valid else 0)
+            mode |= _PRESSURE_ARRIVED | (_PRESSURE_VALID if pressure.valid else 0)
             p_ticks, p_bar = pressure.t_ticks, float(pressure.pressure_bar)
         if drum_speed is not None:
-            mode |= ch.DRUM_ARRIVED | (ch.DRUM_VALID if drum_speed.valid else 0)
+            mode |= _DRUM_ARRIVED | (_DRUM_VALID if drum_speed.valid else 0)
             v_ticks, v = drum_speed.t_ticks, float(drum_speed.speed_mps)
         if cmd_bar is None or not _isfinite(cmd_bar):
             cmd_bar = _NAN  # unknown
-        flags, model = ch.sample_channels(
+        flags, model = _sample_channels(
             self._samples_s, self._samples_c, t_s, self._t_start, now, mode, p_ticks, p_bar,
             float(cmd_bar), v_ticks, v,
         )  # fmt: skip
