@@ -147,8 +147,7 @@ class Ecu:
         # the model-aided wheel-speed method takes the measured pressure and v_x, v̇_x as inputs
         wheel_speed = self.wheel_speed
         wheel_speed.set_inputs(self._pressure_bar * 1e5, vx, vx_dot)
-        if edges:  # most periods bring none
-            wheel_speed.push_edges(edges)
+        wheel_speed.push_edges(edges)
         wheel = wheel_speed.estimate(t_s)
         u_pa_per_s = self.pressure_rate.step(None if p_bar is None else p_bar * 1e5, dt)
 
