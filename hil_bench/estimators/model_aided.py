@@ -634,26 +634,11 @@ class ModelAidedFilter:
         if self._t_s is None:
             return False
         index += self.skipped
-        t_run = self._t_s
-        dt = t_s - t_run
-        # _brake_term(t_run) and _shortfall(t_s) written out, as in advance() (per edge)
-        t_ctrl, u_next = self._t_ctrl, self._u_next
-        if t_ctrl is None:
-            u_b, du_b = u_next, 0.0
-        else:
-            tau = t_run - t_ctrl
-            period_s = self._period_s
-            if tau >= period_s:
-                u_b, du_b = u_next, 0.0
-            else:
-                du_b = (u_next - self._u_prev) / period_s
-                u_b = self._u_prev + du_b * (0.0 if tau < 0.0 else tau)  # max(τ, 0)
-        x = self._x
-        tau_edge = t_s - self._t_edge
-        decel = SHORTFALL_TYRE_FACTOR * abs(float(x[TYRE])) + SHORTFALL_ACCEL
+        dt = t_s - self._t_s
+        u_b, du_b = self._brake_term(self._t_s)
         innovation, sigma, skipped, healthy = edge_kernel(
-            x, self._p, self._q, self._c, dt, index * self._pitch, -1.0 if index % 2 else 1.0,
-            u_b, du_b, self._vx, self._vx_dot, 0.5 * decel * tau_edge * tau_edge,
+            self._x, self._p, self._q, self._c, dt, index * self._pitch, self._parity(index),
+            u_b, du_b, self._vx, self._vx_dot, self._shortfall(t_s),
         )  # fmt: skip
         if dt > 0.0:
             self._t_s = t_s
