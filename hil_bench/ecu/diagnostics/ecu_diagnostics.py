@@ -199,7 +199,7 @@ class EcuDiagnostics:
             )  # fmt: skip
         anomaly, encoder.anomaly = encoder.anomaly or bool(flags & _CLOCK_JUMP), False
         # the stand-in's state of the period before: it takes this period's flags after
-        stood_in = self.drum_standin.speed_mps is not None
+        stood_in = self.drum_standin.engaged
         diagnosis = self.policy.step(t_s, flags, anomaly, stood_in)
         if self.drum_momentum.enabled:
             active = diagnosis.active_bits
