@@ -112,6 +112,7 @@ class PeriodInbox:
         self.ticks = 0  #: steps computed on the ECU's clock without their marker
         self.reordered = 0  #: frames received out of the plant's sending order
         self.restarts = 0  #: markers that started the clock over (a restarted plant)
+        self._newest_marker = -1  # the latest period a marker has closed (not the clock's)
         self._reordered_pending = 0
         self._last_ticks: int | None = None  # newest plant time stamp received
         self._last_rank = _PRESSURE
@@ -130,8 +131,9 @@ class PeriodInbox:
             self._order(msg.t_ticks, _MARKER)
             if self.is_restart(msg.step):
                 self.restarts += 1
-                self.last_step = -1
+                self.last_step = self._newest_marker = -1
                 self._closed.clear()
+            self._newest_marker = max(self._newest_marker, msg.step)
             if msg.step <= self.last_step or msg.step in self._closed:
                 self.late_markers += 1
                 self._watchdog |= msg.watchdog
@@ -144,8 +146,11 @@ class PeriodInbox:
         return self._ready()
 
     def is_restart(self, step: int) -> bool:
-        """Whether a marker of period ``step`` means the plant started over (its clock too)."""
-        return step < self.last_step - RESTART_PERIODS
+        """Whether a marker of period ``step`` means the plant started over (its clock too):
+        far behind the newest *marker* — not behind the ECU's own clock, which after a stall of
+        both processes runs ahead of the plant's backlog of markers (a realtime ECU once
+        computed 222 periods twice that way, taking the backlog for a restarted plant)."""
+        return step < self._newest_marker - RESTART_PERIODS
 
     def tick(self, step: int) -> list[Period]:
         """The ECU's clock says period ``step`` is over: compute it now if no marker did."""

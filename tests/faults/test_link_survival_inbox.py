@@ -121,6 +121,20 @@ def test_a_restarted_plant_starts_the_clock_over_and_is_not_a_reorder():
     assert inbox.reordered == 0 and inbox.late_markers == 1  # period 500's own marker
 
 
+def test_after_a_stall_the_backlog_of_markers_is_late_not_a_restart():
+    """Both processes stalled 60 ms (a VM pause): the ECU's clock resumes first and leaps to
+    the newest overdue period; the plant's backlog of markers then arrives. Each is late —
+    none starts the clock over, and no period is computed twice."""
+    inbox = _inbox()
+    steps = [p.end.step for k in range(10) for m in _period(k) for p in inbox.push(m)]
+    steps += [p.end.step for p in inbox.tick(70)]  # the stall: 60 periods overdue at once
+    for k in range(10, 75):
+        steps += [p.end.step for m in _period(k) for p in inbox.push(m)]
+    assert inbox.restarts == 0
+    assert len(steps) == len(set(steps)) == 10 + 1 + 4  # 0–9, 70 on the clock, 71–74
+    assert inbox.late_markers == 61  # 10–70
+
+
 def test_the_marker_shadow_agrees_with_the_receiver_under_reorder_and_loss():
     """Which markers the ECU's decoder completes, decided on the sender's side from the wire."""
     from hil_bench.io.codec import FrameDecoder
