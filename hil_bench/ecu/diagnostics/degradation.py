@@ -26,6 +26,9 @@ FALLBACK = (
     F.ENCODER_DROPOUT | F.EDGE_JITTER | F.STALE_INPUT | F.CLOCK_JUMP | F.DRUM_SPEED_DROPOUT
     | F.DRUM_SPEED_IMPLAUSIBLE | F.LINK_DELAY
 )  # fmt: skip
+#: while the drum stand-in drives v_x the drum-speed sample is unused: its implausibility is none
+#: of the loop's business (:mod:`.drum_standin`)
+FALLBACK_DRUM_STOOD_IN = FALLBACK & ~F.DRUM_SPEED_IMPLAUSIBLE
 #: inputs of the XBS observers besides the encoder: u = Ṗ_b, v_x, v̇_x, and their timing
 OBSERVER_INPUTS = (
     F.PRESSURE_IMPLAUSIBLE | F.PRESSURE_DROPOUT | F.DRUM_SPEED_IMPLAUSIBLE
@@ -132,7 +135,7 @@ class DegradationPolicy:
             anomalies.append(t_s)
         while anomalies and t_s - anomalies[0] >= self._hold:
             anomalies.popleft()
-        fallback_bits = FALLBACK & ~F.DRUM_SPEED_IMPLAUSIBLE if drum_stood_in else FALLBACK
+        fallback_bits = FALLBACK_DRUM_STOOD_IN if drum_stood_in else FALLBACK
         if flags & fallback_bits or len(anomalies) >= self.cfg.encoder_burst:
             self._fallback_s = t_s
         freeze = bool(held & ENCODER_TROUBLE) or bool(anomalies) or bool(held & OBSERVER_INPUTS)

@@ -49,7 +49,6 @@ from hil_bench.messages import DRUM_SPEED_RESOLUTION_MPS, TIMER_BITS
 
 #: the encoder's speed for the stand-in: mean over the newest edges spanning at least this
 OMEGA_SPAN_S = 0.002
-_HALF, _MODULUS = 1 << (TIMER_BITS - 1), 1 << TIMER_BITS  # the timer's signed difference
 
 
 class DrumStandIn:
@@ -157,13 +156,14 @@ class DrumStandIn:
         """r0, Π0, ω0 (means over L ending W before now, module docstring) and their time;
         None: no trusted r there."""
         n = len(self._hist) - self.lag_n
+        # a row has r only where it has ω (:meth:`step`)
         rows = [h for i, h in enumerate(self._hist) if i < n and h[0] is not None]
         if not rows:
             return None
         k = len(rows)
-        r0 = sum(h[0] for h in rows if h[0] is not None) / k
+        r0 = sum(h[0] for h in rows) / k  # type: ignore[misc]
         pi0 = sum(h[1] for h in rows) / k
-        omega0 = sum(h[2] for h in rows if h[2] is not None) / k
+        omega0 = sum(h[2] for h in rows) / k  # type: ignore[misc]
         return r0, pi0, omega0, t_s - (self.lag_n + 0.5 * self.average_n) * self.period_s
 
     def _agrees(
@@ -207,13 +207,6 @@ class DrumStandIn:
             self._pi += 0.5 * (p + self._p_prev) * (t_s - self._t_prev)
         self._t_prev, self._p_prev = t_s, p
 
-    def _anchor(self) -> float | None:
-        """The mean r over L ending W before now (module docstring); None: no trusted r."""
-        r = self._r
-        n = len(r) - self.lag_n
-        values = [x for i, x in enumerate(r) if i < n and x is not None]
-        return sum(values) / len(values) if values else None
-
     def _speed(self, now: int, edges: deque[tuple[int, int]] | None, dtheta: float) -> float | None:
         """ω over the newest edges spanning ≥ :data:`OMEGA_SPAN_S` (recomputed per new edge);
         no edge for longer than one spacing at that speed bounds it by Δθ / (time since)."""
@@ -233,7 +226,7 @@ class DrumStandIn:
             self._omega = (count_b - count_a) * dtheta / dt if dt > 0 else None
         omega = self._omega
         if omega is not None:
-            since_s = ((now - tick_b + _HALF) % _MODULUS - _HALF) * self.tick_s  # signed_diff
+            since_s = signed_diff(now, tick_b, TIMER_BITS) * self.tick_s
             if since_s * omega > dtheta:
                 omega = dtheta / since_s  # no edge yet: the wheel turned less than one spacing
         return omega
